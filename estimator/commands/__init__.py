@@ -1,0 +1,1 @@
+"""`fdn` subcommands that belong to the estimator (train, describe, evaluate)."""

@@ -1,0 +1,1 @@
+"""Wrench estimation models (FDN and baselines)."""

@@ -1,0 +1,1 @@
+"""Building blocks of FDN, one concept per module."""

@@ -1,0 +1,1 @@
+"""`fdn` subcommands that belong to the environment side (simulate, dataset-stats, demo)."""
