@@ -1,0 +1,140 @@
+"""Fidelity figures of simulated episodes against the paper's real data (DESIGN.md "How the fidelity figures are
+measured"), used by the fidelity tests and the simulator calibration.
+
+Processed wrench = raw F/T rotated to the base frame, static-window mean removed, zero-phase FFT low-pass at 15 Hz
+(``estimator.signal.lowpass``, order 8). Energy shares are computed on per-channel z-normalised signals, summed over
+channels and episodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from estimator.episodes import Episode
+from estimator.signal import lowpass, wrench_sensor_to_base
+
+__all__ = ["base_wrench", "processed_wrench", "band_energy", "episode_figures", "dataset_figures", "TARGETS"]
+
+#: acceptance bands of issue 3 (SI units)
+TARGETS = {
+    "hf_share": (0.78, 0.92),
+    "below_15hz_share_min": 0.90,
+    "max_force_n": (80.0, 700.0),
+    "max_moment_nm": (20.0, 200.0),
+    "d_z_m": (0.010, 0.017),
+    "d_x_m": (0.130, 0.240),
+    "abs_mean_vx_m_s": (0.3e-3, 1.7e-3),
+    "regression_r2_min": 0.5,
+}
+
+
+def base_wrench(episode: Episode) -> np.ndarray:
+    """(N, 6) raw wrench in the base frame with the static-window mean removed."""
+    w = wrench_sensor_to_base(episode.wrench_raw, episode.sensor_rotation)
+    t1, t2 = episode.metadata["static_window_s"]
+    m = (episode.t >= t1) & (episode.t <= t2)
+    return w - w[m].mean(0)
+
+
+def processed_wrench(episode: Episode, cutoff_hz: float = 15.0) -> np.ndarray:
+    """(N, 6) processed base-frame wrench (offset removed, zero-phase low-pass at ``cutoff_hz``)."""
+    return lowpass(base_wrench(episode), cutoff_hz, episode.sampling_rate_hz)
+
+
+def band_energy(x: np.ndarray, fs_hz: float, split_hz: float) -> tuple[float, float]:
+    """(energy at f <= split, energy at f > split) of the per-channel z-normalised (N, C) signal ``x``."""
+    z = (x - x.mean(0)) / (x.std(0) + 1e-12)
+    spec = np.abs(np.fft.rfft(z, axis=0)) ** 2
+    f = np.fft.rfftfreq(x.shape[0], 1.0 / fs_hz)
+    return float(spec[f <= split_hz].sum()), float(spec[f > split_hz].sum())
+
+
+def episode_figures(episode: Episode) -> dict:
+    """Table-I-style figures of one episode (SI units)."""
+    fs = episode.sampling_rate_hz
+    raw = base_wrench(episode)
+    proc = lowpass(raw, 15.0, fs)
+    contact = np.asarray(episode.extras.get("contact", np.ones(episode.n_samples, bool)), dtype=bool)
+    tool = episode.extras.get("tool_position")
+    depth = episode.extras.get("depth")
+    in_contact = float(contact.sum() / fs)
+    d_x = float(np.ptp(tool[contact, 0])) if tool is not None and contact.any() else float("nan")
+    lo1, hi1 = band_energy(proc, fs, 1.0)
+    lo15, hi15 = band_energy(raw, fs, 15.0)
+    fmax = np.abs(proc[:, :3]).max(0)
+    mmax = np.abs(proc[:, 3:]).max(0)
+    return {
+        "name": episode.name,
+        "session": episode.metadata.get("session"),
+        "duration_s": episode.duration_s,
+        "in_contact_s": in_contact,
+        "max_force_n": float(fmax.max()),
+        "max_force_axis": "xyz"[int(np.argmax(fmax))],
+        "max_moment_nm": float(mmax.max()),
+        "max_moment_axis": "xyz"[int(np.argmax(mmax))],
+        "d_x_m": d_x,
+        "d_z_m": float(np.max(depth)) if depth is not None else float("nan"),
+        "mean_vx_m_s": -d_x / in_contact if in_contact > 0 else float("nan"),
+        "energy_le_1hz": lo1,
+        "energy_gt_1hz": hi1,
+        "energy_le_15hz_raw": lo15,
+        "energy_gt_15hz_raw": hi15,
+    }
+
+
+def _regression_r2(train: Sequence[Episode], test: Episode) -> float:
+    """Pooled R² of a linear map [Δp, q] -> 1 Hz-low-passed processed wrench, fitted on ``train`` (contact only)."""
+
+    def xy(ep: Episode) -> tuple[np.ndarray, np.ndarray]:
+        fs = ep.sampling_rate_hz
+        t1, t2 = ep.metadata["static_window_s"]
+        m = (ep.t >= t1) & (ep.t <= t2)
+        u = ep.u - ep.u[m].mean(0)
+        q = ep.q - ep.q[m].mean(0)
+        x = np.concatenate([lowpass(u, 1.0, fs), lowpass(q, 1.0, fs)], axis=1)
+        y = lowpass(base_wrench(ep), 1.0, fs)
+        c = np.asarray(ep.extras["contact"], dtype=bool)
+        return x[c], y[c]
+
+    xs, ys = zip(*(xy(e) for e in train), strict=True)
+    x_tr, y_tr = np.concatenate(xs), np.concatenate(ys)
+    mu, sd = x_tr.mean(0), x_tr.std(0) + 1e-12
+    coef, *_ = np.linalg.lstsq(np.c_[(x_tr - mu) / sd, np.ones(len(x_tr))], y_tr, rcond=None)
+    x_te, y_te = xy(test)
+    pred = np.c_[(x_te - mu) / sd, np.ones(len(x_te))] @ coef
+    sse = ((pred - y_te) ** 2).sum()
+    sst = ((y_te - y_te.mean(0)) ** 2).sum()
+    return float(1.0 - sse / sst)
+
+
+def dataset_figures(episodes: Sequence[Episode], test_names: Sequence[str] | None = None) -> dict:
+    """Per-episode figures, pooled energy shares and the Δp regression R² on held-out episodes.
+
+    Args:
+        episodes: the dataset.
+        test_names: held-out episode names for the regression (default: the first episode of each session).
+    """
+    per = [episode_figures(e) for e in episodes]
+    lo1 = sum(p["energy_le_1hz"] for p in per)
+    hi1 = sum(p["energy_gt_1hz"] for p in per)
+    lo15 = sum(p["energy_le_15hz_raw"] for p in per)
+    hi15 = sum(p["energy_gt_15hz_raw"] for p in per)
+    if test_names is None:
+        seen: dict[str, str] = {}
+        for e in episodes:
+            seen.setdefault(str(e.metadata.get("session")), e.name)
+        test_names = list(seen.values())
+    r2 = {}
+    for name in test_names:
+        test = [e for e in episodes if e.name == name]
+        train = [e for e in episodes if e.name not in test_names]
+        if test and train:
+            r2[name] = _regression_r2(train, test[0])
+    return {
+        "episodes": per,
+        "hf_share": hi1 / (lo1 + hi1),
+        "below_15hz_share": lo15 / (lo15 + hi15),
+        "regression_r2": r2,
+    }

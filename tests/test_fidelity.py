@@ -1,0 +1,66 @@
+"""Fidelity of the simulated data against the paper's real data (issue 3 acceptance bands).
+
+The fast test checks one short episode; the slow test generates the default 12-episode dataset (6 soft + 6 stiff,
+plan-driven durations, ~65 min of robot time, a few minutes on 2 cores) and checks every band.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+from fdn_env.dataset import simulate_episode
+from fdn_env.fidelity import TARGETS, dataset_figures, episode_figures
+
+
+def test_short_episode_statistics_are_in_band():
+    ep = simulate_episode(21, "soft", seconds=30)
+    fig = episode_figures(ep)
+    assert fig["in_contact_s"] > 15.0
+    assert 50.0 < fig["max_force_n"] < 400.0 and fig["max_force_axis"] == "x"
+    assert 10.0 < fig["max_moment_nm"] < 120.0
+    # vibration-rich but below 15 Hz (a short episode has little low-frequency content, hence the wider HF band)
+    hf = fig["energy_gt_1hz"] / (fig["energy_le_1hz"] + fig["energy_gt_1hz"])
+    lo15 = fig["energy_le_15hz_raw"] / (fig["energy_le_15hz_raw"] + fig["energy_gt_15hz_raw"])
+    assert 0.75 < hf < 0.97
+    assert lo15 >= TARGETS["below_15hz_share_min"]
+    assert abs(fig["mean_vx_m_s"]) == pytest.approx(1.5e-3, rel=0.5)
+    # the processed F/T reading agrees with the ground truth wrench (offset removal works, noise is small)
+    from fdn_env.fidelity import processed_wrench
+
+    proc = processed_wrench(ep)
+    truth = ep.extras["wrench_true_base"]
+    c = ep.extras["contact"]
+    corr = np.corrcoef(proc[c, 0], truth[c, 0])[0, 1]
+    assert corr > 0.8
+
+
+def _episode(job):
+    session, seed = job
+    return simulate_episode(seed, session, None)
+
+
+@pytest.mark.slow
+def test_default_dataset_meets_the_fidelity_targets():
+    jobs = [("stiff", 200 + i) for i in range(6)] + [("soft", 100 + i) for i in range(6)]
+    with ProcessPoolExecutor(2) as ex:
+        episodes = list(ex.map(_episode, jobs))
+    fig = dataset_figures(episodes, test_names=["soft_100", "stiff_200"])
+    lo, hi = TARGETS["hf_share"]
+    assert lo <= fig["hf_share"] <= hi, fig["hf_share"]
+    assert fig["below_15hz_share"] >= TARGETS["below_15hz_share_min"], fig["below_15hz_share"]
+    soft = [p for p in fig["episodes"] if p["session"] == "soft"]
+    stiff = [p for p in fig["episodes"] if p["session"] == "stiff"]
+    for p in fig["episodes"]:
+        assert 150.0 <= p["duration_s"] <= 600.0, p
+        assert TARGETS["max_force_n"][0] <= p["max_force_n"] <= TARGETS["max_force_n"][1], p
+        assert TARGETS["max_moment_nm"][0] <= p["max_moment_nm"] <= TARGETS["max_moment_nm"][1], p
+        assert TARGETS["d_z_m"][0] <= p["d_z_m"] <= TARGETS["d_z_m"][1], p
+        assert TARGETS["d_x_m"][0] <= p["d_x_m"] <= TARGETS["d_x_m"][1], p
+        assert TARGETS["abs_mean_vx_m_s"][0] <= abs(p["mean_vx_m_s"]) <= TARGETS["abs_mean_vx_m_s"][1], p
+    assert np.mean([p["max_force_n"] for p in stiff]) > np.mean([p["max_force_n"] for p in soft])
+    assert np.mean([p["max_moment_nm"] for p in stiff]) > np.mean([p["max_moment_nm"] for p in soft])
+    for name, r2 in fig["regression_r2"].items():
+        assert r2 >= TARGETS["regression_r2_min"], (name, r2)
