@@ -5,13 +5,8 @@ Importing the package registers ``fdn_env/Grinding-v0`` (MuJoCo simulation) and 
 """
 
 from estimator._version import __version__
+from fdn_env.registration import register_envs
 
-__all__ = ["__version__"]
+__all__ = ["__version__", "register_envs"]
 
-try:
-    from fdn_env.registration import register_envs as _register_envs
-except ImportError:  # pragma: no cover - during bootstrap, before the env modules exist
-    _register_envs = None
-
-if _register_envs is not None:
-    _register_envs()
+register_envs()

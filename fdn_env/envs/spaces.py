@@ -30,6 +30,7 @@ Out-of-range actions are clipped to [-1, 1]; a NaN or infinite action raises ``V
 
 from __future__ import annotations
 
+import math
 from typing import Final
 
 import numpy as np
@@ -37,6 +38,7 @@ from gymnasium import spaces
 
 __all__ = [
     "ACTION_MODES",
+    "INFO_KEYS",
     "N_JOINTS",
     "OBSERVATION_BOUNDS",
     "OBSERVATION_FIELDS",
@@ -81,9 +83,30 @@ OBSERVATION_SIZE: Final = sum(size for _, size, _ in OBSERVATION_FIELDS)
 
 ACTION_MODES: Final = ("tool_velocity", "valve")
 
+#: ``info`` keys that both envs return at every reset and step: ``t`` (s), ``wrench`` (6,) true/processed wrench
+#: in the base frame (N, Nm), ``ft_raw`` (6,) raw F/T reading in the sensor frame, ``removed_volume`` (m³ since
+#: reset), ``contact`` (bool), ``depth`` (m below the original surface), ``tool_position`` (3,) m, ``diverged``
+#: (bool), ``session`` (str) and the reward terms of :mod:`fdn_env.envs.reward` (0 at reset). Grinding-v0 adds
+#: ``valve_command``; GrindingReplay-v0 adds ``episode`` (name) and ``row``.
+INFO_KEYS: Final = (
+    "t",
+    "wrench",
+    "ft_raw",
+    "removed_volume",
+    "contact",
+    "depth",
+    "tool_position",
+    "diverged",
+    "session",
+    "reward_removal",
+    "reward_depth",
+    "reward_force",
+    "reward_workspace",
+)
+
 
 def observation_names() -> list[str]:
-    """One name per observation index, e.g. ``["q1", ..., "qvel1", ..., "tool_x", "tool_y", "tool_z", "depth_error"]``."""
+    """One name per observation index: ``q1..q6, qvel1..qvel6, dp1..dp6, tool_x, tool_y, tool_z, depth_error``."""
     names: list[str] = []
     for field, size, _ in OBSERVATION_FIELDS:
         if field == "tool_position":
@@ -113,13 +136,12 @@ class ObservationBuilder:
         self, q: np.ndarray, qvel: np.ndarray, dp: np.ndarray, tool_position: np.ndarray, depth_error: float
     ) -> np.ndarray:
         """One observation (OBSERVATION_SIZE,) float32, a new array; non-finite entries become 0, all are clipped."""
-        obs = np.empty(OBSERVATION_SIZE, dtype=np.float32)
-        obs[0:6] = q
-        obs[6:12] = qvel
-        obs[12:18] = dp
-        obs[18:21] = tool_position
-        obs[21] = depth_error
-        return self._sanitise(obs)
+        obs = np.concatenate((q, qvel, dp, tool_position, (depth_error,))).astype(np.float32)
+        if not math.isfinite(float(obs.sum())):
+            np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+        np.minimum(obs, self.high, out=obs)
+        np.maximum(obs, self.low, out=obs)
+        return obs
 
     def build_batch(
         self, q: np.ndarray, qvel: np.ndarray, dp: np.ndarray, tool_position: np.ndarray, depth_error: np.ndarray
@@ -163,7 +185,7 @@ def validate_action(action: object, space: spaces.Box) -> np.ndarray:
         ValueError: the action has the wrong shape, or holds NaN or infinite values (the message shows it).
     """
     try:
-        arr = np.asarray(action, dtype=np.float64)
+        arr = np.array(action, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"action must be numeric with shape {space.shape}, got {action!r}") from None
     if arr.shape != space.shape:
@@ -171,6 +193,8 @@ def validate_action(action: object, space: spaces.Box) -> np.ndarray:
             arr = arr.reshape(space.shape)
         else:
             raise ValueError(f"action must have shape {space.shape}, got shape {arr.shape}: {action!r}")
-    if not np.all(np.isfinite(arr)):
+    if not math.isfinite(float(arr.sum())):
         raise ValueError(f"action must be finite, got action={arr.tolist()!r}")
-    return np.clip(arr, space.low, space.high)
+    np.minimum(arr, space.high, out=arr)
+    np.maximum(arr, space.low, out=arr)
+    return arr

@@ -1,0 +1,75 @@
+"""``fdn simulate``: generate a simulated episode dataset (default: the paper's 6 soft + 6 stiff layout).
+
+    fdn simulate --out DIR [--episodes N] [--session soft|stiff] [--seconds S] [--seed K] [--workers W]
+                 [--video PATH] [--video-seconds S] [--no-progress] [--no-summary]
+
+Without ``--seconds`` the episode durations follow the scripted operator's plan (150-600 s). Writes the episode
+files, ``manifest.json``, ``summary.json``/``summary.md`` (Table-I-style summary and band energy shares) and
+``energy_spectrum.png`` into DIR, and prints the summary. ``--video PATH`` also writes a short MP4/GIF of the first
+episode's seed and session (``MUJOCO_GL=egl`` headless).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register the ``simulate`` sub-parser."""
+    parser = subparsers.add_parser(
+        "simulate",
+        help="generate a simulated episode dataset with a summary (default: 6 soft + 6 stiff episodes)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument("--episodes", type=int, help="number of episodes (default 12; 6 with --session)")
+    parser.add_argument("--session", choices=("soft", "stiff"), default=None, help="one session only (default: both)")
+    parser.add_argument("--seconds", type=float, default=None, help="fixed episode duration in s (default: the plan's)")
+    parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: min(2, CPUs))")
+    parser.add_argument("--video", default=None, metavar="PATH", help="also write a short .mp4 or .gif of an episode")
+    parser.add_argument("--video-seconds", type=float, default=10.0, help="video length in s (default 10)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-summary", action="store_true", help="skip the dataset summary")
+    parser.set_defaults(command="simulate")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Generate the dataset described by ``args``; returns 0 on success, 2 on a usage error."""
+    if args.video:
+        os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo: headless offscreen rendering
+    from fdn_env.dataset_stats import format_summary
+    from fdn_env.generate import default_specs, generate_dataset
+
+    try:
+        specs = default_specs(episodes=args.episodes, session=args.session, seconds=args.seconds, seed=args.seed)
+    except ValueError as exc:
+        print(f"fdn simulate: {exc}", file=sys.stderr)
+        return 2
+    result = generate_dataset(
+        args.out,
+        specs,
+        workers=args.workers,
+        progress=not args.no_progress,
+        summary=not args.no_summary,
+        info={"command": "fdn simulate", "base_seed": args.seed},
+    )
+    print(
+        f"wrote {len(result.entries)} episodes ({result.robot_time_s:.1f} s of robot time) to {result.directory} "
+        f"in {result.wall_s:.1f} s with {result.workers} worker(s)"
+    )
+    if result.summary is not None:
+        print(format_summary(result.summary))
+        print(f"summary: {result.summary_paths['markdown']}, figure: {result.summary_paths['figure']}")
+    if args.video:
+        from fdn_env.video import record_episode_video
+
+        path = record_episode_video(
+            args.video, session=specs[0].session, seed=specs[0].seed, seconds=args.video_seconds
+        )
+        print(f"video: {path}")
+    return 0

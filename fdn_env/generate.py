@@ -1,0 +1,226 @@
+"""Dataset generation: simulate many episodes in parallel processes and write them as an episode dataset.
+
+The default layout is the paper's (Table I): 6 ``soft`` + 6 ``stiff`` episodes named ``soft-1`` .. ``stiff-6``
+whose durations follow the scripted operator's plan (150-600 s). Episode ``i`` gets the seed
+``SeedSequence([seed, i])`` (first 32-bit word), so a dataset is reproducible from one base seed and episodes
+are independent of the number of workers and of the completion order.
+
+Each worker process simulates one episode and writes its file directly (atomic); the parent writes
+``manifest.json`` (in spec order) only after every episode has succeeded, so a failed run never looks complete.
+Stiff episodes (about 3x longer plans) are submitted first to balance the workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import platform
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from estimator.episodes import EPISODE_SUFFIX, Episode, manifest_entry, save_episode, write_manifest
+
+__all__ = ["EpisodeSpec", "GenerationResult", "default_specs", "episode_seed", "generate_dataset"]
+
+SESSIONS = ("soft", "stiff")
+EpisodeFn = Callable[..., Episode]
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode to simulate: file/episode ``name``, ``session``, ``seed`` and ``seconds`` (None: plan length)."""
+
+    name: str
+    session: str
+    seed: int
+    seconds: float | None = None
+
+
+@dataclass
+class GenerationResult:
+    """What :func:`generate_dataset` produced: the directory, manifest entries, wall time in s."""
+
+    directory: Path
+    entries: list[dict[str, Any]]
+    wall_s: float
+    workers: int
+    summary: dict[str, Any] | None = None
+    summary_paths: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def robot_time_s(self) -> float:
+        """Total simulated duration of all episodes, s."""
+        return float(sum(e["duration_s"] for e in self.entries))
+
+
+def episode_seed(base_seed: int, index: int) -> int:
+    """Seed of episode ``index`` in a dataset generated with ``base_seed`` (a 31-bit non-negative int)."""
+    word = np.random.SeedSequence([int(base_seed), int(index)]).generate_state(1)[0]
+    return int(word) & 0x7FFFFFFF
+
+
+def default_specs(
+    episodes: int | None = None, session: str | None = None, seconds: float | None = None, seed: int = 0
+) -> list[EpisodeSpec]:
+    """The episodes of ``fdn simulate``.
+
+    Args:
+        episodes: number of episodes; None gives 12 (both sessions) or 6 (one session).
+        session: ``"soft"`` or ``"stiff"`` for a one-session dataset; None splits the episodes into a soft first
+            half (the larger one when odd) and a stiff second half, as in the paper.
+        seconds: fixed duration of every episode, s; None follows the operator's plan.
+        seed: base seed (see :func:`episode_seed`).
+    """
+    if session is not None and session not in SESSIONS:
+        raise ValueError(f"session must be one of {SESSIONS} or None, got {session!r}")
+    if episodes is None:
+        episodes = 6 if session else 12
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    if seconds is not None and not seconds > 0:
+        raise ValueError(f"seconds must be > 0, got {seconds!r}")
+    if session is None:
+        n_soft = (episodes + 1) // 2
+        sessions = ["soft"] * n_soft + ["stiff"] * (episodes - n_soft)
+    else:
+        sessions = [session] * episodes
+    specs, counters = [], dict.fromkeys(SESSIONS, 0)
+    for i, sess in enumerate(sessions):
+        counters[sess] += 1
+        specs.append(EpisodeSpec(f"{sess}-{counters[sess]}", sess, episode_seed(seed, i), seconds))
+    return specs
+
+
+def _default_episode_fn() -> EpisodeFn:
+    from fdn_env.dataset import simulate_episode
+
+    return simulate_episode
+
+
+def _simulate_and_save(episode_fn: EpisodeFn | None, spec: EpisodeSpec, directory: str) -> dict[str, Any]:
+    """Worker: simulate ``spec``, write ``<name>.episode.safetensors`` into ``directory``; return its manifest entry."""
+    start = time.perf_counter()
+    fn = episode_fn if episode_fn is not None else _default_episode_fn()
+    episode = fn(seed=spec.seed, session=spec.session, seconds=spec.seconds)
+    episode.metadata = {**episode.metadata, "name": spec.name}
+    path = save_episode(episode, Path(directory) / f"{spec.name}{EPISODE_SUFFIX}")
+    entry = manifest_entry(episode, path.name)
+    entry["wall_s"] = round(time.perf_counter() - start, 3)
+    return entry
+
+
+def _versions() -> dict[str, str]:
+    from importlib import metadata
+
+    versions = {"python": platform.python_version(), "numpy": np.__version__}
+    for dist in ("mujoco", "gymnasium", "fdn-env"):
+        try:
+            versions[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree
+            pass
+    return versions
+
+
+def generate_dataset(
+    directory: str | os.PathLike[str],
+    specs: Sequence[EpisodeSpec],
+    workers: int | None = None,
+    episode_fn: EpisodeFn | None = None,
+    progress: bool = True,
+    summary: bool = True,
+    mp_context: str | None = None,
+    info: dict[str, Any] | None = None,
+) -> GenerationResult:
+    """Simulate ``specs`` into ``directory`` (files + ``manifest.json``) and optionally write the dataset summary.
+
+    Args:
+        directory: output directory (created); existing episode files of the same names are replaced.
+        specs: episodes to simulate (see :func:`default_specs`).
+        workers: processes; None = min(2, CPUs, episodes). 1 runs in this process.
+        episode_fn: ``fn(seed=, session=, seconds=) -> Episode``; default ``fdn_env.dataset.simulate_episode``.
+            Must be picklable (a module-level function) when ``workers > 1``.
+        progress: show a tqdm progress bar (one tick per finished episode).
+        summary: compute the Table-I summary and write ``summary.json/.md`` and ``energy_spectrum.png``.
+        mp_context: multiprocessing start method (default ``"forkserver"`` where available, else ``"spawn"``).
+        info: extra entries for the manifest's ``info``.
+
+    Raises:
+        RuntimeError: an episode failed; the message names it (the manifest is not written).
+    """
+    from tqdm.auto import tqdm
+
+    if not specs:
+        raise ValueError("generate_dataset: no episodes to generate")
+    names = [s.name for s in specs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"generate_dataset: episode names must be unique, got {names}")
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    cpus = os.cpu_count() or 1
+    workers = min(2, cpus, len(specs)) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    workers = min(workers, len(specs))
+    start = time.perf_counter()
+    entries: dict[int, dict[str, Any]] = {}
+    bar = tqdm(total=len(specs), unit="episode", desc=f"simulate -> {directory.name}", disable=not progress)
+    try:
+        if workers == 1:
+            for i, spec in enumerate(specs):
+                entries[i] = _run_checked(episode_fn, spec, directory)
+                bar.update(1)
+        else:
+            if mp_context is None:
+                mp_context = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+            context = multiprocessing.get_context(mp_context)
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+                # longest first (stiff plans are ~3x longer) so that no worker is left with a long episode at the end
+                order = sorted(range(len(specs)), key=lambda i: (specs[i].session != "stiff", i))
+                pending: dict[Future, int] = {
+                    pool.submit(_simulate_and_save, episode_fn, specs[i], str(directory)): i for i in order
+                }
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        i = pending.pop(future)
+                        try:
+                            entries[i] = future.result()
+                        except Exception as exc:
+                            for other in pending:
+                                other.cancel()
+                            raise RuntimeError(f"episode {specs[i].name!r} ({asdict(specs[i])}) failed: {exc}") from exc
+                        bar.update(1)
+    finally:
+        bar.close()
+    wall_s = time.perf_counter() - start
+    ordered = [entries[i] for i in range(len(specs))]
+    manifest_info = {
+        "generator": "fdn_env.generate",
+        "specs": [asdict(s) for s in specs],
+        "workers": workers,
+        "wall_s": round(wall_s, 3),
+        "versions": _versions(),
+        **(info or {}),
+    }
+    write_manifest(directory, ordered, manifest_info)
+    result = GenerationResult(directory=directory, entries=ordered, wall_s=wall_s, workers=workers)
+    if summary:
+        from estimator.episodes import load_dataset
+        from fdn_env.dataset_stats import dataset_summary, write_summary
+
+        result.summary = dataset_summary(load_dataset(directory, cache_size=1))
+        result.summary_paths = write_summary(result.summary, directory)
+    return result
+
+
+def _run_checked(episode_fn: EpisodeFn | None, spec: EpisodeSpec, directory: Path) -> dict[str, Any]:
+    try:
+        return _simulate_and_save(episode_fn, spec, str(directory))
+    except Exception as exc:
+        raise RuntimeError(f"episode {spec.name!r} ({asdict(spec)}) failed: {exc}") from exc

@@ -1,0 +1,46 @@
+"""Gymnasium registration of the package's envs (called on ``import fdn_env``).
+
+=============================  =========================================  ===========================
+id                             entry point                                default kwargs
+=============================  =========================================  ===========================
+``fdn_env/Grinding-v0``        ``fdn_env.envs.grinding_env:GrindingEnv``  ``configs/env/grinding.yaml``
+``fdn_env/GrindingReplay-v0``  ``fdn_env.envs.replay_env:ReplayEnv``      ``configs/env/replay.yaml``
+=============================  =========================================  ===========================
+
+Each YAML file holds the env's constructor keywords plus ``max_episode_steps`` (the ``TimeLimit``; null for
+none). ``gymnasium.make(id, **kwargs)`` merges ``kwargs`` over the YAML defaults.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+
+from configs import load_yaml
+
+__all__ = ["ENV_SPECS", "register_envs", "env_defaults"]
+
+#: id -> (entry point, config file)
+ENV_SPECS: dict[str, tuple[str, str]] = {
+    "fdn_env/Grinding-v0": ("fdn_env.envs.grinding_env:GrindingEnv", "env/grinding.yaml"),
+    "fdn_env/GrindingReplay-v0": ("fdn_env.envs.replay_env:ReplayEnv", "env/replay.yaml"),
+}
+
+
+def env_defaults(env_id: str) -> tuple[dict[str, Any], int | None]:
+    """``(constructor kwargs, max_episode_steps)`` of ``env_id`` from its YAML config."""
+    if env_id not in ENV_SPECS:
+        raise KeyError(f"unknown env id {env_id!r}; have {sorted(ENV_SPECS)}")
+    config = dict(load_yaml(ENV_SPECS[env_id][1]))
+    max_steps = config.pop("max_episode_steps", None)
+    return config, (int(max_steps) if max_steps is not None else None)
+
+
+def register_envs() -> None:
+    """Register every env of :data:`ENV_SPECS` with Gymnasium (idempotent: already registered ids are kept)."""
+    for env_id, (entry_point, _) in ENV_SPECS.items():
+        if env_id in gymnasium.registry:
+            continue
+        kwargs, max_steps = env_defaults(env_id)
+        gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps, kwargs=kwargs)
