@@ -1,4 +1,4 @@
-"""Grinding of the gypsum block by the drum's teeth: height map, material removal, cutting wrench (pure Python).
+"""Grinding of the gypsum block by the drum's teeth: height map, material removal, cutting wrench.
 
 Geometry (base frame, metres). The drum (radius ``R``, width ``b``) turns about base +y at ``ω`` (100 RPM), so a
 tooth at angle ``a`` sits at ``(c_x - R sin a, c_z - R cos a)`` and moves −x at the bottom (``a = 0``) and +z on the
@@ -23,6 +23,11 @@ tooth forces into an unrealistic bouncing impact cycle. Per tooth and step:
 
 The resulting wrench on the tool (force, and moment about the drum centre, base frame) is what the simulator applies
 through ``xfrc_applied``.
+
+Implementation: the state lives in float64 arrays (``height``, ``strength``, packed tooth/scalar state) and a step is
+the compiled :func:`fdn_env.kernels.grinding_step`. The step's random draws (per-pass gains, chipping) come from
+``self.rand`` (``random.Random``) pre-drawn in order into a buffer, so they are bitwise the stream the pure-Python
+model drew. Parameters are packed at :meth:`GrindingModel.reset` (replace ``material``/``tool`` through ``reset``).
 """
 
 from __future__ import annotations
@@ -33,10 +38,15 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from fdn_env import kernels as _k
+
 __all__ = ["MaterialParams", "ToolParams", "GrindingModel", "strength_field"]
 
 TWO_PI = 2.0 * math.pi
 HALF_PI = 0.5 * math.pi
+_RBUF_SIZE = 4096  # pre-drawn random() values of the step stream
+_RBUF_MIN_LEFT = 1024  # refill before a step / tick when fewer are left (a tick draws a few tens)
+RANDOM_REFILL_AT = float(_RBUF_SIZE - _RBUF_MIN_LEFT)  # refill when the buffer cursor is past this
 
 
 @dataclass(frozen=True)
@@ -169,22 +179,26 @@ class GrindingModel:
         self.top = self.top_nominal + offset_z
         rng = np.random.default_rng(seed)
         self.rand = random.Random(int(rng.integers(0, 2**63 - 1)))
-        self.strength = (material.strength_scale * strength_field(self.nx, self.dx, material.field_corr_m,
-                                                                  material.field_cov, rng)).tolist()
+        self.strength = np.ascontiguousarray(
+            material.strength_scale * strength_field(self.nx, self.dx, material.field_corr_m, material.field_cov, rng),
+            dtype=np.float64,
+        )
         n = int(tool.n_teeth)
         self.n_teeth = n
         self.omega = tool.rpm * TWO_PI / 60.0
+        self._gs = np.zeros(_k.GS_N)
+        self._teeth = teeth = np.zeros((_k.T_N, n))
         self.angle = self.rand.uniform(-math.pi, math.pi)
-        self.tooth_offset = [TWO_PI * k / n + self.rand.gauss(0.0, tool.pitch_jitter) for k in range(n)]
-        self.tooth_radius = [tool.radius + self.rand.uniform(-1.0, 1.0) * tool.runout for _ in range(n)]
-        self.tooth_y = [(0.25 if k % 2 == 0 else -0.25) * tool.width + self.rand.uniform(-0.08, 0.08) * tool.width
-                        for k in range(n)]
-        self.tooth_lean = [1.0 if k % 2 == 0 else -1.0 for k in range(n)]
-        self.height = [self.top] * self.nx
-        self.removed_volume = 0.0
+        teeth[_k.T_OFFSET] = [TWO_PI * k / n + self.rand.gauss(0.0, tool.pitch_jitter) for k in range(n)]
+        teeth[_k.T_RADIUS] = [tool.radius + self.rand.uniform(-1.0, 1.0) * tool.runout for _ in range(n)]
+        teeth[_k.T_Y] = [(0.25 if k % 2 == 0 else -0.25) * tool.width + self.rand.uniform(-0.08, 0.08) * tool.width
+                         for k in range(n)]
+        teeth[_k.T_LEAN] = [1.0 if k % 2 == 0 else -1.0 for k in range(n)]
+        height = [self.top] * self.nx
+        removed = 0.0
         if precut is not None:
             x_start, pcx, pcz = precut
-            R = max(self.tooth_radius)
+            R = max(self.tooth_radius.tolist())
             for i in range(self.nx):
                 x = self.x0 + i * self.dx
                 if x > x_start:
@@ -195,22 +209,127 @@ class GrindingModel:
                     z = pcz - math.sqrt(R * R - (x - pcx) ** 2)
                 else:
                     continue
-                if z < self.height[i]:
-                    self.removed_volume += (self.height[i] - z) * self.dx * tool.width
-                    self.height[i] = z
+                if z < height[i]:
+                    removed += (height[i] - z) * self.dx * tool.width
+                    height[i] = z
+        self.height = np.array(height, dtype=np.float64)
+        self.removed_volume = removed
         s = math.sqrt(math.log(1.0 + material.pass_cov**2))
         self._gain_sigma = s
         self._gain_mu = -0.5 * s * s
-        self.gain = [self.rand.lognormvariate(self._gain_mu, s) for _ in range(n)]
-        self.chip_smooth = [1e-4] * n
-        self.chip_steps = [0] * n
-        self.chip_factor = [1.0] * n
-        self.engaged_recent = [0] * n
+        teeth[_k.T_GAIN] = [self.rand.lognormvariate(self._gain_mu, s) for _ in range(n)]
+        teeth[_k.T_CHIP_SMOOTH] = 1e-4
+        teeth[_k.T_CHIP_STEPS] = 0.0
+        teeth[_k.T_CHIP_FACTOR] = 1.0
+        teeth[_k.T_ENGAGED] = 0.0
         self.contact_recent = 0
-        self.wrench = (0.0,) * 6
-        self._lp1 = [0.0] * 6
-        self._lp2 = [0.0] * 6
-        self._pose = None
+        gp = np.zeros(_k.GP_N)
+        gp[_k.GP_X0] = self.x0
+        gp[_k.GP_DX] = self.dx
+        gp[_k.GP_NX] = self.nx
+        gp[_k.GP_OMEGA] = self.omega
+        gp[_k.GP_WIDTH] = tool.width
+        gp[_k.GP_KC] = material.kc
+        gp[_k.GP_MC] = material.mc
+        gp[_k.GP_KTE] = material.kte
+        gp[_k.GP_KR] = material.kr
+        gp[_k.GP_KA] = material.ka
+        gp[_k.GP_FCAP] = material.fracture_force
+        gp[_k.GP_ENG_TAU] = material.engagement_tau_s
+        gp[_k.GP_CHIP_RATE] = material.chip_rate
+        gp[_k.GP_CHIP_DUR_LO], gp[_k.GP_CHIP_DUR_HI] = material.chip_duration_s
+        gp[_k.GP_CHIP_AMP_LO], gp[_k.GP_CHIP_AMP_HI] = material.chip_amp
+        gp[_k.GP_GAIN_MU] = self._gain_mu
+        gp[_k.GP_GAIN_SIGMA] = self._gain_sigma
+        gp[_k.GP_FILTER_HZ] = material.contact_filter_hz
+        gp[_k.GP_RADIUS] = tool.radius
+        gp[_k.GP_PROTRUSION] = tool.protrusion
+        gp[_k.GP_STIFFNESS] = material.contact_stiffness
+        gp[_k.GP_N_TEETH] = n
+        gp[_k.GP_R_MAX] = max(teeth[_k.T_RADIUS].tolist())
+        gp[_k.GP_LENGTH] = self.length
+        gp[_k.GP_TOP] = self.top
+        self._gp = gp
+        # the step's random draws, pre-drawn in order from ``self.rand`` (bitwise the same stream)
+        self._rbuf = np.array([self.rand.random() for _ in range(_RBUF_SIZE)])
+
+    def ensure_randoms(self) -> None:
+        """Top up the pre-drawn random stream (call before a batch of steps; :meth:`step` does it itself)."""
+        used = int(self._gs[_k.GS_RCURSOR])
+        if used > RANDOM_REFILL_AT:
+            rest = self._rbuf[used:]
+            rnd = self.rand.random
+            self._rbuf = np.concatenate([rest, np.array([rnd() for _ in range(used)])])
+            self._gs[_k.GS_RCURSOR] = 0.0
+
+    # ------------------------------------------------------------------ packed state views
+    @property
+    def angle(self) -> float:
+        """Drum angle, rad."""
+        return float(self._gs[_k.GS_ANGLE])
+
+    @angle.setter
+    def angle(self, value: float) -> None:
+        self._gs[_k.GS_ANGLE] = value
+
+    @property
+    def removed_volume(self) -> float:
+        """Material removed since reset (including a pre-cut slot), m³."""
+        return float(self._gs[_k.GS_REMOVED])
+
+    @removed_volume.setter
+    def removed_volume(self, value: float) -> None:
+        self._gs[_k.GS_REMOVED] = value
+
+    @property
+    def wrench(self) -> tuple[float, float, float, float, float, float]:
+        """Last wrench on the tool (force [N], moment about the drum centre [Nm], base frame)."""
+        return tuple(self._gs[_k.GS_WRENCH:_k.GS_WRENCH + 6].tolist())
+
+    @property
+    def tooth_offset(self) -> np.ndarray:
+        """(n_teeth,) angular tooth offsets, rad (view)."""
+        return self._teeth[_k.T_OFFSET]
+
+    @property
+    def tooth_radius(self) -> np.ndarray:
+        """(n_teeth,) tooth tip radii, m (view)."""
+        return self._teeth[_k.T_RADIUS]
+
+    @property
+    def tooth_y(self) -> np.ndarray:
+        """(n_teeth,) tooth y positions on the drum, m (view)."""
+        return self._teeth[_k.T_Y]
+
+    @property
+    def tooth_lean(self) -> np.ndarray:
+        """(n_teeth,) pick lean signs ±1 (view)."""
+        return self._teeth[_k.T_LEAN]
+
+    @property
+    def gain(self) -> np.ndarray:
+        """(n_teeth,) current per-pass gains (view)."""
+        return self._teeth[_k.T_GAIN]
+
+    @property
+    def chip_smooth(self) -> np.ndarray:
+        """(n_teeth,) smoothed chip thickness, m (view)."""
+        return self._teeth[_k.T_CHIP_SMOOTH]
+
+    @property
+    def chip_steps(self) -> np.ndarray:
+        """(n_teeth,) remaining steps of a chipping event (view, float)."""
+        return self._teeth[_k.T_CHIP_STEPS]
+
+    @property
+    def chip_factor(self) -> np.ndarray:
+        """(n_teeth,) amplitude factor of the current chipping event (view)."""
+        return self._teeth[_k.T_CHIP_FACTOR]
+
+    @property
+    def engaged_recent(self) -> np.ndarray:
+        """(n_teeth,) steps since a tooth last cut, counting down from 6 (view, float)."""
+        return self._teeth[_k.T_ENGAGED]
 
     # ------------------------------------------------------------------ queries
     def height_map(self) -> np.ndarray:
@@ -219,12 +338,12 @@ class GrindingModel:
         y = -self.half_width_y + (np.arange(ny) + 0.5) * (2 * self.half_width_y / ny)
         inside = np.abs(y) <= 0.5 * self.tool.width
         out = np.full((self.nx, ny), self.top)
-        out[:, inside] = np.asarray(self.height)[:, None]
+        out[:, inside] = self.height[:, None]
         return out
 
     def max_cut_depth(self) -> float:
         """Deepest point of the cut below the original surface, m."""
-        return self.top - min(self.height)
+        return float(self.top - self.height.min())
 
     def column_x(self) -> np.ndarray:
         """(n_x,) x coordinate of each column [m]."""
@@ -232,14 +351,7 @@ class GrindingModel:
 
     def surface_clearance(self, cx: float, cz: float) -> float:
         """Smallest vertical gap [m] between the drum circle (lower half) and the material (negative = overlap)."""
-        R = max(self.tooth_radius)
-        i0 = max(int(math.ceil((cx - R - self.x0) / self.dx)), 0)
-        i1 = min(int(math.floor((cx + R - self.x0) / self.dx)), self.nx - 1)
-        if i1 < i0:
-            return math.inf
-        x = self.x0 + self.dx * np.arange(i0, i1 + 1) - cx
-        zc = cz - np.sqrt(np.maximum(R * R - x * x, 0.0))
-        return float(np.min(zc - np.asarray(self.height[i0:i1 + 1])))
+        return float(_k.surface_clearance(self._gp, self.height, float(cx), float(cz)))
 
     def depth_below_surface(self, cx: float, cz: float) -> float:
         """Drum bottom depth below the original surface [m] (0 when above it or off the block)."""
@@ -254,125 +366,12 @@ class GrindingModel:
         Returns:
             ``(fx, fy, fz, mx, my, mz)``: force [N] and moment about the drum centre [Nm].
         """
-        mat = self.material
-        body_cx, body_cz = cx, cz
-        pose = self._pose
-        if pose is None:
-            pose = self._pose = [cx, cz]
-        else:
-            beta = h / (h + mat.engagement_tau_s)
-            pose[0] += beta * (cx - pose[0])
-            pose[1] += beta * (cz - pose[1])
-        cx, cz = pose[0], pose[1]
-        H = self.height
-        S = self.strength
-        dx = self.dx
-        x0 = self.x0
-        nx = self.nx
-        rnd = self.rand
-        da = self.omega * h
-        a_prev_base = self.angle
-        self.angle = a_prev_base + da
-        if self.angle > math.pi:
-            self.angle -= TWO_PI
-        b = self.tool.width
-        kc = mat.kc
-        mc = mat.mc
-        kte = mat.kte
-        kr = mat.kr
-        ka = mat.ka
-        fcap = mat.fracture_force
-        fx = fy = fz = mx = my = mz = 0.0
-        inv_dx = 1.0 / dx
-        for k in range(self.n_teeth):
-            a0 = a_prev_base + self.tooth_offset[k]
-            a0 = (a0 + math.pi) % TWO_PI - math.pi
-            a1 = a0 + da
-            if a1 <= -HALF_PI or a0 >= HALF_PI:
-                continue
-            if a0 < -HALF_PI:  # the tooth enters the lower half: a new pass
-                self.gain[k] = rnd.lognormvariate(self._gain_mu, self._gain_sigma)
-                a0 = -HALF_PI
-            if a1 > HALF_PI:
-                a1 = HALF_PI
-            Rk = self.tooth_radius[k]
-            x_hi = cx - Rk * math.sin(a0)
-            x_lo = cx - Rk * math.sin(a1)
-            i_lo = int(math.ceil((x_lo - x0) * inv_dx))
-            i_hi = int(math.floor((x_hi - x0) * inv_dx))
-            if i_lo < 0:
-                i_lo = 0
-            if i_hi > nx - 1:
-                i_hi = nx - 1
-            area = 0.0
-            wsum = 0.0
-            R2 = Rk * Rk
-            for i in range(i_lo, i_hi + 1):
-                d = x0 + i * dx - cx
-                zt = cz - math.sqrt(R2 - d * d) if d * d < R2 else cz
-                hh = H[i] - zt
-                if hh > 0.0:
-                    H[i] = zt
-                    area += hh
-                    wsum += hh * S[i]
-            if area > 0.0:
-                self.engaged_recent[k] = 6
-                s_eff = wsum / area
-                area *= dx
-                arc = Rk * (a1 - a0)
-                chip = area / arc
-                cs = self.chip_smooth[k]
-                cs += 0.3 * (chip - cs)
-                self.chip_smooth[k] = cs
-                self.removed_volume += area * b
-                if self.chip_steps[k] <= 0 and rnd.random() < mat.chip_rate:
-                    lo, hi = mat.chip_duration_s
-                    self.chip_steps[k] = max(1, int(rnd.uniform(lo, hi) / h))
-                    self.chip_factor[k] = rnd.uniform(*mat.chip_amp)
-                ce = cs if cs > 2e-6 else 2e-6
-                ft = s_eff * b * (kc * chip * (ce * 1e3) ** (-mc) + kte)
-            elif self.engaged_recent[k] > 0:
-                self.engaged_recent[k] -= 1
-                s_eff = self.strength_at(cx)
-                ft = s_eff * b * kte
-            else:
-                continue
-            if self.chip_steps[k] > 0:
-                self.chip_steps[k] -= 1
-                ft *= self.chip_factor[k]
-            ft *= self.gain[k]
-            cap = fcap * s_eff if s_eff > 0.0 else fcap
-            ft = cap * math.tanh(ft / cap)
-            am = 0.5 * (a0 + a1)
-            ca = math.cos(am)
-            sa = math.sin(am)
-            fr = kr * ft
-            fxk = ft * ca + fr * sa
-            fzk = -ft * sa + fr * ca
-            fyk = ka * ft * self.tooth_lean[k]
-            rx = -Rk * sa
-            rz = -Rk * ca
-            ry = self.tooth_y[k]
-            fx += fxk
-            fy += fyk
-            fz += fzk
-            mx += ry * fzk - rz * fyk
-            my += rz * fxk - rx * fzk
-            mz += rx * fyk - ry * fxk
-        # elastic contact of the drum body with uncut material (rare: too fast a plunge or feed)
-        fex, fez = self._body_contact(body_cx, body_cz)
-        fx += fex
-        fz += fez
-        # pick-holder / crushed-zone compliance: critically damped 2nd-order low-pass (two equal 1st-order stages)
-        alpha = h / (h + 1.0 / (TWO_PI * mat.contact_filter_hz * 1.554))
-        l1 = self._lp1
-        l2 = self._lp2
-        raw = (fx, fy, fz, mx, my, mz)
-        for j in range(6):
-            l1[j] += alpha * (raw[j] - l1[j])
-            l2[j] += alpha * (l1[j] - l2[j])
-        self.wrench = (l2[0], l2[1], l2[2], l2[3], l2[4], l2[5])
-        return self.wrench
+        if self._gs[_k.GS_RCURSOR] > RANDOM_REFILL_AT:
+            self.ensure_randoms()
+        gs = self._gs
+        _k.grinding_step(self._gp, gs, self._teeth, self.height, self.strength, self._rbuf, float(cx), float(cz),
+                         float(h))
+        return tuple(gs[_k.GS_WRENCH:_k.GS_WRENCH + 6].tolist())
 
     def strength_at(self, x: float) -> float:
         """Block strength factor at ``x`` [m] (nearest column; 0 off the block)."""
@@ -380,21 +379,3 @@ class GrindingModel:
         if 0 <= i < self.nx:
             return self.strength[i]
         return 0.0
-
-    _BODY_ANGLES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25)
-
-    def _body_contact(self, cx: float, cz: float) -> tuple[float, float]:
-        """Penalty force [N] (x, z) of the drum body on material above its circle, sampled at a few angles."""
-        Rb = self.tool.radius - self.tool.protrusion
-        k = self.material.contact_stiffness * self.tool.width * Rb * 0.25
-        fx = fz = 0.0
-        for a in self._BODY_ANGLES:
-            x = cx - Rb * math.sin(a)
-            i = int((x - self.x0) / self.dx)
-            if 0 <= i < self.nx:
-                pen = self.height[i] - (cz - Rb * math.cos(a))
-                if pen > 0.0:
-                    f = k * pen * self.strength[i]
-                    fx += f * math.sin(a)
-                    fz += f * math.cos(a)
-        return fx, fz

@@ -15,14 +15,24 @@ One :class:`HydraulicActuator` drives one revolute joint, either through a linea
 Seal friction (Stribeck/Coulomb + viscous) is not integrated here but handed to MuJoCo as joint ``frictionloss`` and
 ``damping`` (constraint-based and implicit, hence stable at stick); :meth:`HydraulicActuator.seal_friction_torque`
 gives the pressure-dependent Coulomb level for that. Pressures are in Pa, flows in m³/s, lengths in m.
+
+:class:`HydraulicActuator` is the reference (pure-Python floats); the simulator runs the same update compiled
+(:func:`fdn_env.kernels.hydraulic_step`) on the arrays of :func:`pack_actuators` and mirrors the state back into
+the actuator objects after every tick (:func:`unpack_actuators`).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 
-__all__ = ["ActuatorParams", "HydraulicActuator", "SupplyParams", "supply_pressure", "default_actuator_params"]
+import numpy as np
+
+__all__ = [
+    "ActuatorParams", "HydraulicActuator", "SupplyParams", "supply_pressure", "default_actuator_params",
+    "pack_actuators", "unpack_actuators",
+]
 
 P_TANK = 0.3e6  # return line pressure, Pa
 P_MIN = 0.05e6  # cavitation clamp, Pa
@@ -327,3 +337,50 @@ class HydraulicActuator:
     def with_params(self, **changes) -> HydraulicActuator:
         """A fresh actuator with some parameters replaced (state not copied)."""
         return HydraulicActuator(replace(self.p, **changes))
+
+
+def pack_actuators(actuators: Sequence[HydraulicActuator]) -> tuple[np.ndarray, np.ndarray]:
+    """Packed parameters (n, ``kernels.HP_N``) and state (n, ``kernels.HS_N``) of actuators for ``fdn_env.kernels``."""
+    from fdn_env import kernels as k
+
+    hp = np.zeros((len(actuators), k.HP_N))
+    hs = np.zeros((len(actuators), k.HS_N))
+    for j, a in enumerate(actuators):
+        p = a.p
+        row = hp[j]
+        row[k.HP_ROTARY] = 1.0 if a.kind == "rotary" else 0.0
+        row[k.HP_SIGN] = a.sign
+        row[k.HP_AREA_A] = a.area_a
+        row[k.HP_AREA_B] = a.area_b
+        row[k.HP_KV] = a.kv
+        row[k.HP_DP_LIN] = a.dp_lin
+        row[k.HP_SQRT_LIN] = a.sqrt_lin
+        row[k.HP_BETA] = a.beta
+        row[k.HP_LEAK] = a.leak
+        row[k.HP_TAU] = a.tau_spool
+        row[k.HP_DB] = a.deadband
+        row[k.HP_RELIEF] = a.relief
+        row[k.HP_HOSE] = a.hose
+        row[k.HP_AB2] = a.ab2
+        row[k.HP_TWO_AB] = a.two_ab
+        row[k.HP_A2B2] = a.a2b2
+        row[k.HP_Q0] = a.q0
+        row[k.HP_L_REF] = a.l_ref
+        row[k.HP_STROKE] = a.stroke
+        row[k.HP_Q_NOMINAL] = a.q_nominal
+        row[k.HP_COULOMB] = p.coulomb_force
+        row[k.HP_COULOMB_P] = p.coulomb_pressure_coeff
+        row[k.HP_BREAKAWAY] = p.breakaway_ratio
+        row[k.HP_STRIBECK_V] = p.stribeck_velocity
+        hs[j] = (a.pressure_a, a.pressure_b, a.spool, a.torque, a.rod_velocity)
+    return hp, hs
+
+
+def unpack_actuators(hs: np.ndarray, actuators: Sequence[HydraulicActuator]) -> None:
+    """Copy packed state ``hs`` (n, ``kernels.HS_N``) back into the actuator objects."""
+    for a, (pa, pb, spool, torque, rod_v) in zip(actuators, hs.tolist(), strict=True):
+        a.pressure_a = pa
+        a.pressure_b = pb
+        a.spool = spool
+        a.torque = torque
+        a.rod_velocity = rod_v

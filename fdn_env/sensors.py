@@ -73,7 +73,13 @@ class Decimator:
 
 
 class SensorSuite:
-    """Per-episode sensor imperfections; call the methods once per 100 Hz tick."""
+    """Per-episode sensor imperfections; call the methods once per 100 Hz tick.
+
+    The white-noise draws come from ``rng`` in blocks of standard normals consumed in order, which gives exactly
+    the values of drawing them one call at a time (``rng.normal(0, s, n) == s * rng.standard_normal(n)``).
+    """
+
+    _BLOCK = 1800  # standard normals drawn at a time (100 ticks of 18)
 
     def __init__(self, params: SensorParams, rng: np.random.Generator, n_joints: int = 6):
         self.params = params
@@ -85,6 +91,17 @@ class SensorSuite:
         self.ft_fs = fs
         self.ft_bias = rng.uniform(-1.0, 1.0, 6) * params.ft_bias_frac * fs
         self.ft_drift = np.zeros(6)
+        self._z = np.empty(0)
+        self._zi = 0
+
+    def _normals(self, n: int) -> np.ndarray:
+        """The next ``n`` standard normals of ``rng`` (a view into the pre-drawn block)."""
+        i = self._zi
+        if i + n > self._z.shape[0]:
+            self._z = np.concatenate([self._z[i:], self.rng.standard_normal(max(self._BLOCK, n))])
+            i = 0
+        self._zi = i + n
+        return self._z[i:i + n]
 
     def encoders(self, q: np.ndarray) -> np.ndarray:
         """Quantised encoder reading of joint angles ``q`` (6,) rad."""
@@ -93,11 +110,36 @@ class SensorSuite:
     def pressures(self, dp: np.ndarray) -> np.ndarray:
         """Δp transducer reading (6,) Pa of true differential pressures ``dp`` (6,) Pa."""
         p = self.params
-        noisy = dp + self.dp_offset + self.rng.normal(0.0, p.dp_noise_std, dp.shape[0])
+        noisy = dp + self.dp_offset + (0.0 + p.dp_noise_std * self._normals(dp.shape[0]))
         return np.round(noisy / p.dp_lsb) * p.dp_lsb
 
     def force_torque(self, wrench_sensor: np.ndarray, dt: float) -> np.ndarray:
         """F/T reading (6,) in the sensor frame (N, Nm) from the anti-aliased true sensor-frame wrench."""
         p = self.params
-        self.ft_drift += self.rng.normal(0.0, p.ft_drift_frac_per_sqrt_s * math.sqrt(dt), 6) * self.ft_fs
-        return wrench_sensor + self.ft_bias + self.ft_drift + self.rng.normal(0.0, p.ft_noise_frac, 6) * self.ft_fs
+        self.ft_drift += (0.0 + p.ft_drift_frac_per_sqrt_s * math.sqrt(dt) * self._normals(6)) * self.ft_fs
+        return wrench_sensor + self.ft_bias + self.ft_drift + (0.0 + p.ft_noise_frac * self._normals(6)) * self.ft_fs
+
+    def read(
+        self, q: np.ndarray, dp: np.ndarray, wrench_sensor: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`encoders`, :meth:`pressures` and :meth:`force_torque` of one tick in one compiled call.
+
+        Args:
+            q: (6,) joint angles, rad.  dp: (n,) true Δp, Pa.  wrench_sensor: (6,) true sensor-frame wrench.
+            dt: tick period, s.
+
+        Returns:
+            fresh (q (6,), dp (n,), ft (6,)) readings, identical to calling the three methods in that order.
+        """
+        from fdn_env.kernels import sensor_readings
+
+        p = self.params
+        n = dp.shape[0]
+        z = self._normals(n + 12)
+        q_out = np.empty(q.shape[0])
+        dp_out = np.empty(n)
+        ft_out = np.empty(6)
+        sensor_readings(q, self.encoder_offset, self.encoder_res, dp, self.dp_offset, p.dp_noise_std, p.dp_lsb,
+                        wrench_sensor, self.ft_bias, self.ft_drift, self.ft_fs,
+                        p.ft_drift_frac_per_sqrt_s * math.sqrt(dt), p.ft_noise_frac, z, q_out, dp_out, ft_out)
+        return q_out, dp_out, ft_out

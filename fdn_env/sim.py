@@ -13,6 +13,11 @@ returned. Seal friction is MuJoCo joint ``frictionloss`` (updated each tick from
 ``damping``. J1, J5, J6 are held by stiff position servos; their "Δp" is the holding torque over a nominal
 displacement plus transducer noise.
 
+Performance: a whole tick (the ``n_sub`` physics steps, ``mj_step`` included, then decimation, seal friction and the
+sample's truths) is one compiled call, :func:`fdn_env.kernels.tick`; ``mj_step`` is reached through its C entry point
+in the MuJoCo library (a Python loop around ``mujoco.mj_step`` is the fallback). MuJoCo collision detection is
+disabled (no geom pair of the model can collide; the cutting contact is the grinding model's).
+
 Sign convention of the true wrench: ``wrench_true_base`` is the cutting wrench as the F/T sensor reports it (the
 reaction, ``-F_contact`` and ``-(p_contact - o_sensor) × F_contact``), in the base frame, about the sensor origin —
 i.e. what the processed sensor reading (rotated to base, static offset removed) should equal.
@@ -21,15 +26,16 @@ i.e. what the processed sensor reading (rotated to base, static offset removed) 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from fdn_env.arm_model import ArmGeometry, build_model, planar_forward, planar_inverse, planar_jacobian
-from fdn_env.grinding import GrindingModel
-from fdn_env.hydraulics import HydraulicActuator, supply_pressure
+from fdn_env import kernels as _k
+from fdn_env.arm_model import ArmGeometry, build_model, planar_forward, planar_inverse
+from fdn_env.grinding import RANDOM_REFILL_AT, GrindingModel
+from fdn_env.hydraulics import HydraulicActuator, pack_actuators, unpack_actuators
 from fdn_env.sensors import Decimator, SensorSuite
 from fdn_env.sessions import SessionParams, sample_session
 
@@ -135,6 +141,10 @@ class GrindingSimulator:
         self.geometry = cfg.geometry
         self.model = build_model(self.geometry)
         self.model.opt.timestep = cfg.physics_dt
+        if self.model.npair == 0 and (not np.any(self.model.geom_contype) or not np.any(self.model.geom_conaffinity)):
+            # no geom pair can ever touch (cutting contact is the grinding model's): skip collision detection
+            # (identical results, ~1 µs per physics step)
+            self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self.data = mujoco.MjData(self.model)
         self.dt = float(cfg.control_dt)
         self.n_sub = int(round(cfg.control_dt / cfg.physics_dt))
@@ -163,6 +173,33 @@ class GrindingSimulator:
         self._last: SimStep | None = None
         self._diverged = False
         self.t = 0.0
+        # compiled tick: mj_step through its C entry point (0: fall back to a Python loop around mujoco.mj_step)
+        self._mj_fn = _k.mj_step_address()
+        self._m_addr = int(m._address)
+        self._d_addr = int(self.data._address)
+        self._ids = np.array([self._gid, self._drum_sid, self._ft_sid], dtype=np.int64)
+        self._ss = np.zeros(_k.SS_N)
+        self._ss[_k.SS_H] = cfg.physics_dt
+        self._ss[_k.SS_MAX_QVEL] = cfg.max_joint_speed
+        self._out = np.zeros(_k.OUT_N)
+        d = self.data  # persistent views of the MuJoCo buffers the tick kernel reads and writes
+        self._mj_views = (d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.site_xpos, d.xipos, d.sensordata,
+                          d.actuator_force, m.dof_frictionloss)
+        self._filtered = np.zeros(_N_CH)
+        # valve mapping parameters and state (joint reference, valve gain, dead-band compensation), packed
+        vm = self._vm = np.zeros(_k.VM_N)
+        g = self.geometry
+        vm[_k.VM_L2], vm[_k.VM_L3], vm[_k.VM_TL] = g.upper_arm, g.forearm, g.tool_length
+        vm[_k.VM_LAM2] = cfg.ik_damping**2
+        vm[_k.VM_MAX_REF_ERR] = cfg.max_ref_error
+        vm[_k.VM_POS_GAIN] = cfg.position_gain
+        vm[_k.VM_VEL_GAIN] = cfg.velocity_gain
+        vm[_k.VM_DT] = self.dt
+        self._qref = vm[_k.VM_QREF:_k.VM_QREF + 3]
+        self._valve_gain = vm[_k.VM_GAIN:_k.VM_GAIN + 3]
+        self._db_comp = vm[_k.VM_DB:_k.VM_DB + 3]
+        self._ik_active = False
+        self._ik_flag = False
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int, session: str = "soft", params: dict[str, Any] | None = None) -> SimStep:
@@ -227,17 +264,23 @@ class GrindingSimulator:
         for j, a in enumerate(self.actuators):
             p_b = float(init_rng.uniform(0.2, 0.35)) * sp.supply.pressure
             a.set_equilibrium(float(q0[1 + j]), float(bias[1 + j]), p_b)
+        self._hp, self._hs = pack_actuators(self.actuators)
+        ss = self._ss
+        ss[_k.SS_T_PHYS] = 0.0
+        ss[_k.SS_PS] = sp.supply.pressure
+        ss[_k.SS_RIPPLE] = sp.supply.ripple
+        ss[_k.SS_RIPPLE_HZ] = sp.supply.ripple_hz
+        ss[_k.SS_HOLD_DISP] = sp.sensors.hold_displacement
         self.sensors = SensorSuite(sp.sensors, np.random.default_rng(s_sens))
         # valve mapping state (operator "feel" of the valve gain and dead band)
-        self._qref = q0[1:4].copy()
+        self._qref[:] = q0[1:4]
         self._ik_active = False
         self._ik_flag = False
-        self._valve_gain = np.array([self._joint_speed_per_command(j) for j in range(3)])
+        self._valve_gain[:] = np.array([self._joint_speed_per_command(j) for j in range(3)])
         self._valve_gain *= init_rng.uniform(0.85, 1.15, 3)
-        self._db_comp = np.array([a.deadband for a in self.actuators]) * init_rng.uniform(0.75, 1.0, 3)
+        self._db_comp[:] = np.array([a.deadband for a in self.actuators]) * init_rng.uniform(0.75, 1.0, 3)
         self._valve = np.zeros(3)
         self._diverged = False
-        self._t_phys = 0.0
         self._update_friction()
         # settle (not recorded)
         self.decimator.buf[:] = 0.0
@@ -276,33 +319,15 @@ class GrindingSimulator:
             (3,) valve commands for J2, J3, J4 (fresh array).
         """
         v = np.asarray(v_xz, dtype=float).reshape(-1)
-        if v.shape != (2,) or not np.all(np.isfinite(v)) or not math.isfinite(float(pitch_rate)):
+        if v.shape != (2,):
             raise ValueError(f"tool_velocity_to_valve: v_xz must be a finite (2,) array, got {v_xz!r}")
-        cfg = self.config
-        qpos = self.data.qpos
-        qvel = self.data.qvel
-        q = np.array([qpos[1], qpos[2], qpos[3]])
-        qd = np.array([qvel[1], qvel[2], qvel[3]])
-        if not self._ik_active:
-            self._qref = q.copy()
-        jac = planar_jacobian(self.geometry, q[0], q[1], q[2])
-        target = np.array([v[0], v[1], float(pitch_rate)])
-        lam2 = cfg.ik_damping**2
-        qd_des = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(3), target)
-        # keep the direction when a joint would exceed its achievable speed (uniform scaling, not clipping)
-        limit = 0.8 * np.abs(self._valve_gain) * (1.0 - self._db_comp)
-        over = float(np.max(np.abs(qd_des) / limit))
-        if over > 1.0:
-            qd_des = qd_des / over
-        self._qref = self._qref + qd_des * self.dt
-        err = np.clip(self._qref - q, -cfg.max_ref_error, cfg.max_ref_error)
-        self._qref = q + err
-        gain = self._valve_gain
-        u = qd_des / gain + cfg.position_gain * err / gain + cfg.velocity_gain * (qd_des - qd) / gain
-        db = self._db_comp
-        u = np.where(np.abs(u) > 1e-4, np.sign(u) * db + u * (1.0 - db), 0.0)
+        v0, v1, pr = float(v[0]), float(v[1]), float(pitch_rate)
+        if not (math.isfinite(v0) and math.isfinite(v1) and math.isfinite(pr)):
+            raise ValueError(f"tool_velocity_to_valve: v_xz must be a finite (2,) array, got {v_xz!r}")
+        out = np.empty(3)
+        _k.valve_mapping(self._vm, v0, v1, pr, self._ik_active, self.data.qpos, self.data.qvel, out)
         self._ik_flag = True
-        return np.clip(u, -1.0, 1.0)
+        return out
 
     # ------------------------------------------------------------------ stepping
     def step(self, valve_command: np.ndarray) -> SimStep:
@@ -312,13 +337,14 @@ class GrindingSimulator:
             raise ValueError(
                 f"GrindingSimulator.step: valve_command must have shape (3,), got {np.shape(valve_command)}"
             )
-        if not np.all(np.isfinite(u)):
+        u0, u1, u2 = u.tolist()
+        if not (math.isfinite(u0) and math.isfinite(u1) and math.isfinite(u2)):
             raise ValueError(f"GrindingSimulator.step: valve_command must be finite, got {u!r}")
         if self._last is None:
             raise RuntimeError("GrindingSimulator.step: call reset() first")
         if self._diverged:
             return self._copy_step(self._last)
-        self._advance(np.clip(u, -1.0, 1.0))
+        self._advance(np.array([min(max(u0, -1.0), 1.0), min(max(u1, -1.0), 1.0), min(max(u2, -1.0), 1.0)]))
         self.t += self.dt
         if self._check_diverged():
             self._diverged = True
@@ -330,55 +356,33 @@ class GrindingSimulator:
         return self._copy_step(self._last)
 
     def _advance(self, u: np.ndarray) -> None:
-        """Run ``n_sub`` physics steps with valve command ``u`` (3,); fill the decimator."""
-        self._ik_active = getattr(self, "_ik_flag", False)
+        """Run ``n_sub`` physics steps with valve command ``u`` (3,) (one compiled call); decimate the sensors."""
+        self._ik_active = self._ik_flag
         self._ik_flag = False
-        self._valve = u.copy()
-        m, d = self.model, self.data
-        h = self.config.physics_dt
-        u2, u3, u4 = float(u[0]), float(u[1]), float(u[2])
-        a2, a3, a4 = self.actuators
-        grind = self.grinding
-        qpos, qvel = d.qpos, d.qvel
-        qfrc = d.qfrc_applied
-        xfrc = d.xfrc_applied[self._gid]
-        drum_pos = d.site_xpos[self._drum_sid]
-        com = d.xipos[self._gid]
-        sens = d.sensordata
-        act_force = d.actuator_force
-        buf = self.decimator.buf
-        k0 = self.n_sub
-        sup = self.supply
-        ripple = sup.ripple != 0.0
-        ps = sup.pressure
-        mj_step = mujoco.mj_step
-        t_phys = self._t_phys
-        for k in range(self.n_sub):
-            if ripple:
-                ps = supply_pressure(sup, t_phys)
-            qp = qpos.tolist()
-            qv = qvel.tolist()
-            t2 = a2.step(u2, qp[1], qv[1], ps, h)
-            t3 = a3.step(u3, qp[2], qv[2], ps, h)
-            t4 = a4.step(u4, qp[3], qv[3], ps, h)
-            qfrc[1:4] = (t2, t3, t4)
-            c = drum_pos.tolist()
-            ip = com.tolist()
-            fx, fy, fz, mx, my, mz = grind.step(c[0], c[1], c[2], h)
-            rx = c[0] - ip[0]
-            ry = c[1] - ip[1]
-            rz = c[2] - ip[2]
-            xfrc[:] = (fx, fy, fz, mx + ry * fz - rz * fy, my + rz * fx - rx * fz, mz + rx * fy - ry * fx)
-            mj_step(m, d)
-            t_phys += h
-            row = buf[k0 + k]
-            row[0:6] = sens
-            row[6:9] = (a2.pressure_a - a2.pressure_b, a3.pressure_a - a3.pressure_b, a4.pressure_a - a4.pressure_b)
-            row[9:12] = act_force
-            row[12:18] = (fx, fy, fz, mx, my, mz)
-        self._t_phys = t_phys
-        self._filtered = self.decimator.output()
-        self._update_friction()
+        self._valve = u = np.array(u, dtype=np.float64)  # fresh: also the SimStep's ``valve``
+        d = self.data
+        g = self.grinding
+        if g._gs[_k.GS_RCURSOR] > RANDOM_REFILL_AT:
+            g.ensure_randoms()
+        dec = self.decimator
+        args = (self.n_sub, u, self._ss, self._ids, self._hp, self._hs, g._gp, g._gs, g._teeth, g.height, g.strength,
+                g._rbuf)
+        if self._mj_fn:
+            _k.tick(self._mj_fn, self._m_addr, self._d_addr, *args, dec.taps, dec.buf, *self._mj_views, self._out)
+        else:  # only where the C entry point of mj_step cannot be located (same results, slower)
+            m = self.model
+            for k in range(self.n_sub):
+                _k.substep_pre(k, *args[1:], d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.site_xpos, d.xipos)
+                mujoco.mj_step(m, d)
+                _k.substep_post(k, self.n_sub, self._ss, self._hs, g._gs, d.sensordata, d.actuator_force, dec.buf)
+            _k.finish_tick(self.n_sub, self._ss, self._ids, self._hp, self._hs, g._gp, g.height, dec.taps, dec.buf,
+                           d.qpos, d.qvel, d.site_xpos, m.dof_frictionloss, self._out)
+        unpack_actuators(self._hs, self.actuators)
+        self._filtered = self._out[:_N_CH].copy()
+
+    @property
+    def _t_phys(self) -> float:
+        return float(self._ss[_k.SS_T_PHYS])
 
     def _update_friction(self) -> None:
         m, qpos, qvel = self.model, self.data.qpos, self.data.qvel
@@ -386,57 +390,38 @@ class GrindingSimulator:
             m.dof_frictionloss[1 + j] = a.seal_friction_torque(float(qpos[1 + j]), float(qvel[1 + j]))
 
     def _check_diverged(self) -> bool:
-        d = self.data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            return True
-        if float(np.max(np.abs(d.qvel))) > self.config.max_joint_speed:
-            return True
-        for a in self.actuators:
-            if not (math.isfinite(a.pressure_a) and math.isfinite(a.pressure_b)):
-                return True
-        return not np.all(np.isfinite(self._filtered))
+        return bool(self._out[_k.OUT_DIVERGED] != 0.0)
 
     def _make_step(self) -> SimStep:
         d = self.data
-        y = self._filtered
-        rot = d.site_xmat[self._ft_sid].reshape(3, 3).copy()
-        origin = d.site_xpos[self._ft_sid].copy()
-        centre = d.site_xpos[self._drum_sid].copy()
-        force = y[12:15]
-        moment = y[15:18] + np.cross(centre - origin, force)
-        true_base = -np.concatenate([force, moment])
-        hold = y[9:12] / self.session_params.sensors.hold_displacement
-        dp_true = np.array([hold[0], y[6], y[7], y[8], hold[1], hold[2]])
-        qpos = d.qpos.copy()
-        sens = self.sensors
-        cx, cz = float(centre[0]), float(centre[2])
-        g = self.grinding
-        contact = bool(g.surface_clearance(cx, cz) < 0.1e-3)
+        out = self._out
+        xpos = d.site_xpos
+        qpos = d.qpos
+        q, dp, ft = self.sensors.read(qpos, out[_k.OUT_DP:_k.OUT_DP + 6], out[0:6], self.dt)
         return SimStep(
-            t=float(self.t),
-            q=sens.encoders(qpos),
-            dp=sens.pressures(dp_true),
-            ft_raw=sens.force_torque(y[0:6], self.dt),
-            sensor_rotation=rot,
-            sensor_position=origin,
-            wrench_true_base=true_base,
-            contact=contact,
-            removed_volume=float(g.removed_volume - self._removed0),
-            depth=float(g.depth_below_surface(cx, cz)),
-            tool_position=centre,
-            qvel=d.qvel.copy(),
-            diverged=False,
-            tool_pitch=float(qpos[1] + qpos[2] + qpos[3]),
-            valve=self._valve.copy(),
+            float(self.t),
+            q,
+            dp,
+            ft,
+            d.site_xmat[self._ft_sid].reshape(3, 3).copy(),
+            xpos[self._ft_sid].copy(),
+            out[_k.OUT_TRUE:_k.OUT_TRUE + 6].copy(),
+            bool(out[_k.OUT_CONTACT] != 0.0),
+            float(self.grinding.removed_volume - self._removed0),
+            float(out[_k.OUT_DEPTH]),
+            xpos[self._drum_sid].copy(),
+            d.qvel.copy(),
+            False,
+            float(qpos[1] + qpos[2] + qpos[3]),
+            self._valve.copy(),
         )
 
     @staticmethod
     def _copy_step(s: SimStep) -> SimStep:
-        return replace(
-            s,
-            q=s.q.copy(), dp=s.dp.copy(), ft_raw=s.ft_raw.copy(), sensor_rotation=s.sensor_rotation.copy(),
-            sensor_position=s.sensor_position.copy(), wrench_true_base=s.wrench_true_base.copy(),
-            tool_position=s.tool_position.copy(), qvel=s.qvel.copy(), valve=s.valve.copy(),
+        return SimStep(
+            s.t, s.q.copy(), s.dp.copy(), s.ft_raw.copy(), s.sensor_rotation.copy(), s.sensor_position.copy(),
+            s.wrench_true_base.copy(), s.contact, s.removed_volume, s.depth, s.tool_position.copy(), s.qvel.copy(),
+            s.diverged, s.tool_pitch, s.valve.copy(),
         )
 
     # ------------------------------------------------------------------ queries

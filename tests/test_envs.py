@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import egl_available
 
 import fdn_env  # noqa: F401  (registers the envs)
 import fdn_env.envs.grinding_env as grinding_env
@@ -250,19 +251,9 @@ def test_divergence_truncates_with_a_finite_observation(monkeypatch):
 # rendering (skipped where no offscreen GL is available)
 
 
-def _egl_available() -> bool:
-    try:
-        import mujoco
-
-        model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='1'/></worldbody></mujoco>")
-        renderer = mujoco.Renderer(model, 16, 16)
-        renderer.close()
-        return True
-    except Exception:
-        return False
 
 
-@pytest.mark.skipif(not _egl_available(), reason="no offscreen OpenGL (MUJOCO_GL=egl) on this machine")
+@pytest.mark.skipif(not egl_available(), reason="no offscreen OpenGL (MUJOCO_GL=egl) on this machine")
 def test_render_rgb_array_and_video(tmp_path):
     env = GrindingEnv(episode_seconds=SHORT, render_mode="rgb_array", width=96, height=64)
     env.reset(seed=0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import egl_available
 
 import fdn_env  # noqa: F401  (registers the envs)
 from estimator.episodes import save_dataset, save_episode
@@ -239,21 +240,9 @@ def test_builder_sanitises_non_finite_and_out_of_range_values():
     assert obs[6] == b.high[6] and obs[12] == b.low[12] and obs[18] == 0.0
 
 
-def _egl_available() -> bool:
-    try:
-        import os
-
-        os.environ.setdefault("MUJOCO_GL", "egl")
-        import mujoco
-
-        model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='1'/></worldbody></mujoco>")
-        mujoco.Renderer(model, 16, 16).close()
-        return True
-    except Exception:
-        return False
 
 
-@pytest.mark.skipif(not _egl_available(), reason="no offscreen OpenGL (MUJOCO_GL=egl) on this machine")
+@pytest.mark.skipif(not egl_available(), reason="no offscreen OpenGL (MUJOCO_GL=egl) on this machine")
 def test_kinematic_replay_rendering():
     ep = _sim_like(50, 0)
     ep.q[:, 1] = np.linspace(-0.2, 0.4, ep.n_samples)  # swing J2 so the frames differ

@@ -1,0 +1,214 @@
+"""Real-time streaming wrench estimation for one or a batch of streams (e.g. vectorised envs).
+
+:class:`StreamingEstimator` consumes one raw sample ``(q, u)`` per stream per control tick and returns
+the delay-compensated wrench estimate: the forecast for time ``t + t_delay`` made from the last L
+samples (paper §IV-C). Input features are computed causally by
+:class:`estimator.signal.CausalInputFilter` — the very class that :func:`estimator.signal.prepare_episode`
+runs in block mode offline — so a replayed episode gives the offline features and forecasts.
+
+Robustness contract (never emits NaN):
+
+- before a stream has L feature rows (``warm`` False) it returns the training mean and std of the
+  wrench (the constant predictor);
+- a NaN/Inf or missing sample is replaced by the stream's last valid sample (held), the sample is
+  flagged (``valid`` False), and while the history window holds any held sample (``degraded`` True)
+  the std is multiplied by ``invalid_std_factor``;
+- a non-finite forecast falls back to the constant predictor for that stream (``degraded`` True).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.forecaster import Forecaster
+from estimator.signal import CausalInputFilter
+
+__all__ = ["OnlineEstimate", "StreamingEstimator"]
+
+
+@dataclass
+class OnlineEstimate:
+    """Result of one :meth:`StreamingEstimator.update` (S = number of streams; squeezed for one unbatched stream).
+
+    Attributes:
+        mean: (S, 6) wrench estimate for t + horizon_s, N / Nm (base frame).
+        std: (S, 6) predictive std, N / Nm.
+        warm: (S,) the history holds L samples since the last reset (otherwise mean/std are the
+            training mean/std).
+        valid: (S,) this tick's input sample was present and finite.
+        degraded: (S,) the history window contains held (invalid) samples, or the forecast was not finite;
+            std is inflated.
+        refreshed: (S,) a new forecast was computed this tick.
+        horizon_s: the horizon t_delay in s.
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+    warm: np.ndarray
+    valid: np.ndarray
+    degraded: np.ndarray
+    refreshed: np.ndarray
+    horizon_s: float
+
+
+class StreamingEstimator:
+    """Per-sample, batched, causal FDN wrench estimator.
+
+    Args:
+        forecaster: a loaded :class:`~estimator.forecaster.Forecaster` (``estimator.load(path)``).
+        n_streams: number of independent streams S.
+        t_delay_s: horizon of the returned estimate in s (paper: 0.1 s = 10 samples); within 1..T samples.
+        refresh_period: k, compute a new forecast every k samples per stream and index into the last
+            forecast in between (horizon index ``t_delay/dt - 1 + age``); needs ``t_delay/dt + k - 1 <= T``.
+        stagger: with k > 1, spread the refreshes of different streams over the k ticks (stream s is
+            offset by ``s mod k``) so each tick runs about S/k forecasts instead of S every k-th tick.
+        invalid_std_factor: std multiplier while the history window holds held (invalid) samples.
+        u_offset: (n,) or (S, n) actuation offset subtracted from u before filtering, as offline
+            (``estimator.signal.estimate_u_offset`` of a static phase); None = zeros.
+    """
+
+    def __init__(
+        self,
+        forecaster: Forecaster,
+        n_streams: int = 1,
+        t_delay_s: float = 0.1,
+        refresh_period: int = 1,
+        stagger: bool = False,
+        invalid_std_factor: float = 3.0,
+        u_offset: np.ndarray | None = None,
+    ) -> None:
+        if int(n_streams) != n_streams or n_streams < 1:
+            raise ValueError(f"StreamingEstimator: n_streams must be a positive integer, got {n_streams!r}")
+        if int(refresh_period) != refresh_period or refresh_period < 1:
+            raise ValueError(f"StreamingEstimator: refresh_period must be a positive integer, got {refresh_period!r}")
+        if not np.isfinite(invalid_std_factor) or invalid_std_factor < 1.0:
+            raise ValueError(f"StreamingEstimator: invalid_std_factor must be >= 1, got {invalid_std_factor!r}")
+        self.forecaster = forecaster
+        self.n_streams = int(n_streams)
+        self.seq_len = forecaster.seq_len
+        self.pred_len = forecaster.pred_len
+        self.n_joints = forecaster.n_inputs // 5
+        self.horizon_index = forecaster.horizon_index(t_delay_s)
+        self.t_delay_s = (self.horizon_index + 1) / forecaster.fs_hz
+        if self.horizon_index + refresh_period > self.pred_len:
+            raise ValueError(
+                f"StreamingEstimator: t_delay {self.horizon_index + 1} samples + refresh_period {refresh_period} - 1"
+                f" exceeds the horizon T={self.pred_len}"
+            )
+        self.refresh_period = int(refresh_period)
+        self.invalid_std_factor = float(invalid_std_factor)
+        s, n, L, T = self.n_streams, self.n_joints, self.seq_len, self.pred_len
+        self.features = CausalInputFilter(s, n, forecaster.fs_hz, u_offset=u_offset)
+        self._phase = (np.arange(s) % self.refresh_period) if stagger else np.zeros(s, dtype=np.int64)
+        self._history = np.zeros((s, L, 5 * n))
+        self._pos = 0
+        self._count = np.zeros(s, dtype=np.int64)
+        self._started = np.zeros(s, dtype=bool)
+        self._last_q = np.zeros((s, n))
+        self._last_u = np.zeros((s, n))
+        self._since_held = np.full(s, L, dtype=np.int64)
+        self._has_forecast = np.zeros(s, dtype=bool)
+        self._age = np.zeros(s, dtype=np.int64)
+        self._fc_mean = np.zeros((s, T, 6))
+        self._fc_std = np.zeros((s, T, 6))
+        self._fallback_mean = np.asarray(forecaster.norm_stats.mean_o, dtype=np.float64)
+        self._fallback_std = np.asarray(forecaster.norm_stats.std_o, dtype=np.float64)
+        self.n_forecasts = 0
+
+    # ------------------------------------------------------------------------------------------
+    @property
+    def warm(self) -> np.ndarray:
+        """(S,) streams with L samples since their last reset."""
+        return self._count >= self.seq_len
+
+    def history(self) -> np.ndarray:
+        """(S, L, 5n) the last L feature rows of every stream, oldest first (physical units)."""
+        order = (self._pos + np.arange(self.seq_len)) % self.seq_len
+        return self._history[:, order]
+
+    def reset(self, stream_ids=None, u_offset: np.ndarray | None = None) -> None:
+        """Forget the selected streams (indices or (S,) bool mask; default all), e.g. at an env reset.
+
+        The next valid sample of a reset stream defines its q0; ``u_offset`` replaces its actuation offset.
+        """
+        mask = self.features._stream_mask(stream_ids)
+        self.features.reset(mask, u_offset=u_offset)
+        self._count[mask] = 0
+        self._started[mask] = False
+        self._last_q[mask] = 0.0
+        self._last_u[mask] = 0.0
+        self._since_held[mask] = self.seq_len
+        self._has_forecast[mask] = False
+        self._age[mask] = 0
+
+    # ------------------------------------------------------------------------------------------
+    def _inputs(self, q, u) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        s, n = self.n_streams, self.n_joints
+        single = False
+        if q is None or u is None:
+            return np.zeros((s, n)), np.zeros((s, n)), np.zeros(s, dtype=bool), s == 1
+        q = np.asarray(q, dtype=np.float64)
+        u = np.asarray(u, dtype=np.float64)
+        if q.ndim == 1 and s == 1:
+            q, u, single = q[None], u.reshape(1, -1), True
+        if q.shape != (s, n) or u.shape != (s, n):
+            raise ValueError(f"StreamingEstimator.update: q and u must be ({s}, {n}) (or ({n},) for one stream), "
+                             f"got q {q.shape}, u {u.shape}")
+        valid = np.isfinite(q).all(axis=1) & np.isfinite(u).all(axis=1)
+        return q, u, valid, single
+
+    def update(self, q: np.ndarray | None, u: np.ndarray | None) -> OnlineEstimate:
+        """Consume one sample per stream and return the estimate for ``t + t_delay``.
+
+        Args:
+            q: (S, n) raw joint positions in rad (or (n,) for one stream); rows with NaN/Inf, or None for
+                "no sample this tick" (all streams), are treated as missing.
+            u: (S, n) actuation signal (Pa), same shape as ``q``.
+        """
+        q, u, valid, single = self._inputs(q, u)
+        held = ~valid
+        q_in = np.where(valid[:, None], q, self._last_q)
+        u_in = np.where(valid[:, None], u, self._last_u)
+        self._last_q[valid] = q[valid]
+        self._last_u[valid] = u[valid]
+        never = held & ~self._started
+        feats = self.features.update(q_in, u_in)
+        if never.any():  # nothing valid since the reset: keep these streams un-started
+            self.features.reset(never)
+        self._started |= valid
+        self._history[:, self._pos] = feats
+        self._pos = (self._pos + 1) % self.seq_len
+        self._count[self._started] += 1
+        self._since_held = np.where(held & self._started, 0, np.minimum(self._since_held + 1, self.seq_len))
+        self._age += 1
+
+        warm = self.warm
+        due = (self._count - self.seq_len + self._phase) % self.refresh_period == 0
+        need = warm & (~self._has_forecast | due)
+        degraded = self._since_held < self.seq_len
+        if need.any():
+            idx = np.flatnonzero(need)
+            order = (self._pos + np.arange(self.seq_len)) % self.seq_len
+            fc = self.forecaster.forecast(self._history[idx][:, order])
+            mean = np.asarray(fc.mean, dtype=np.float64)
+            std = np.asarray(fc.std, dtype=np.float64)
+            ok = np.isfinite(mean).all(axis=(1, 2)) & np.isfinite(std).all(axis=(1, 2))
+            self._fc_mean[idx[ok]] = mean[ok]
+            self._fc_std[idx[ok]] = std[ok]
+            self._has_forecast[idx] = ok
+            self._age[idx] = 0
+            degraded[idx[~ok]] = True
+            self.n_forecasts += len(idx)
+        use = warm & self._has_forecast
+        h = np.minimum(self.horizon_index + self._age, self.pred_len - 1)
+        rows = np.arange(self.n_streams)
+        out_mean = np.where(use[:, None], self._fc_mean[rows, h], self._fallback_mean)
+        out_std = np.where(use[:, None], self._fc_std[rows, h], self._fallback_std)
+        out_std = np.where(degraded[:, None], out_std * self.invalid_std_factor, out_std)
+        result = OnlineEstimate(out_mean, out_std, warm.copy(), valid, degraded, need, self.t_delay_s)
+        if single:
+            result = OnlineEstimate(out_mean[0], out_std[0], warm[0:1].copy(), valid[0:1], degraded[0:1], need[0:1],
+                                    self.t_delay_s)
+        return result
