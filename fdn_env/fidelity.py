@@ -13,9 +13,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from estimator.episodes import Episode
-from estimator.signal import lowpass, wrench_sensor_to_base
+from estimator.signal import lowpass, remove_static_offset
+from fdn_env.dataset_stats import band_energy, episode_row, processed_wrench, raw_base_wrench
 
-__all__ = ["base_wrench", "processed_wrench", "band_energy", "episode_figures", "dataset_figures", "TARGETS"]
+__all__ = ["base_wrench", "processed_wrench", "episode_figures", "dataset_figures", "TARGETS"]
 
 #: acceptance bands of issue 3 (SI units)
 TARGETS = {
@@ -31,52 +32,33 @@ TARGETS = {
 
 
 def base_wrench(episode: Episode) -> np.ndarray:
-    """(N, 6) raw wrench in the base frame with the static-window mean removed."""
-    w = wrench_sensor_to_base(episode.wrench_raw, episode.sensor_rotation)
-    t1, t2 = episode.metadata["static_window_s"]
-    m = (episode.t >= t1) & (episode.t <= t2)
-    return w - w[m].mean(0)
-
-
-def processed_wrench(episode: Episode, cutoff_hz: float = 15.0) -> np.ndarray:
-    """(N, 6) processed base-frame wrench (offset removed, zero-phase low-pass at ``cutoff_hz``)."""
-    return lowpass(base_wrench(episode), cutoff_hz, episode.sampling_rate_hz)
-
-
-def band_energy(x: np.ndarray, fs_hz: float, split_hz: float) -> tuple[float, float]:
-    """(energy at f <= split, energy at f > split) of the per-channel z-normalised (N, C) signal ``x``."""
-    z = (x - x.mean(0)) / (x.std(0) + 1e-12)
-    spec = np.abs(np.fft.rfft(z, axis=0)) ** 2
-    f = np.fft.rfftfreq(x.shape[0], 1.0 / fs_hz)
-    return float(spec[f <= split_hz].sum()), float(spec[f > split_hz].sum())
+    """(N, 6) raw wrench in the base frame with the static-window mean removed (not denoised)."""
+    return remove_static_offset(raw_base_wrench(episode), episode.t, episode.metadata["static_window_s"])
 
 
 def episode_figures(episode: Episode) -> dict:
-    """Table-I-style figures of one episode (SI units)."""
+    """Table-I-style figures of one episode in SI units (``fdn_env.dataset_stats.episode_row``) plus band energies."""
     fs = episode.sampling_rate_hz
-    raw = base_wrench(episode)
-    proc = lowpass(raw, 15.0, fs)
-    contact = np.asarray(episode.extras.get("contact", np.ones(episode.n_samples, bool)), dtype=bool)
-    tool = episode.extras.get("tool_position")
-    depth = episode.extras.get("depth")
-    in_contact = float(contact.sum() / fs)
-    d_x = float(np.ptp(tool[contact, 0])) if tool is not None and contact.any() else float("nan")
-    lo1, hi1 = band_energy(proc, fs, 1.0)
-    lo15, hi15 = band_energy(raw, fs, 15.0)
-    fmax = np.abs(proc[:, :3]).max(0)
-    mmax = np.abs(proc[:, 3:]).max(0)
+    proc = processed_wrench(episode)
+    row = episode_row(episode, wrench=proc)
+    lo1, hi1 = band_energy([proc], fs, 1.0)
+    lo15, hi15 = band_energy([raw_base_wrench(episode)], fs, 15.0)
+
+    def metres(mm: float | None) -> float:
+        return float("nan") if mm is None else mm * 1e-3
+
     return {
-        "name": episode.name,
-        "session": episode.metadata.get("session"),
-        "duration_s": episode.duration_s,
-        "in_contact_s": in_contact,
-        "max_force_n": float(fmax.max()),
-        "max_force_axis": "xyz"[int(np.argmax(fmax))],
-        "max_moment_nm": float(mmax.max()),
-        "max_moment_axis": "xyz"[int(np.argmax(mmax))],
-        "d_x_m": d_x,
-        "d_z_m": float(np.max(depth)) if depth is not None else float("nan"),
-        "mean_vx_m_s": -d_x / in_contact if in_contact > 0 else float("nan"),
+        "name": row["name"],
+        "session": row["session"],
+        "duration_s": row["duration_s"],
+        "in_contact_s": row["in_contact_s"],
+        "max_force_n": row["max_force_n"],
+        "max_force_axis": row["max_force_axis"][1],
+        "max_moment_nm": row["max_moment_nm"],
+        "max_moment_axis": row["max_moment_axis"][1],
+        "d_x_m": metres(row["d_x_mm"]),
+        "d_z_m": metres(row["d_z_mm"]),
+        "mean_vx_m_s": metres(row["mean_vx_mm_s"]),
         "energy_le_1hz": lo1,
         "energy_gt_1hz": hi1,
         "energy_le_15hz_raw": lo15,
