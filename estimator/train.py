@@ -256,7 +256,7 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
     model = FDN(model_cfg, seed=cfg.seed)
     loss_fn = FDNLoss(model_cfg)
     params = [p for p in model.parameters() if p.requires_grad]
-    optimizer = torch.optim.Adam(params, lr=cfg.lr)
+    optimizer = torch.optim.Adam(params, lr=cfg.lr, fused=True)  # fused kernel: same update rule, faster on CPU
     scheduler = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=cfg.lr, total_steps=total_steps,
                                                     pct_start=cfg.pct_start)
     start_epoch, step, history = 0, 0, []
@@ -301,7 +301,7 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
                 raise FloatingPointError(f"training loss is {loss_value} at step {step + 1} (epoch {epoch + 1})")
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            grad_norm = float(torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip))
+            grad_norm = float(torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip, foreach=True))
             optimizer.step()
             scheduler.step()
             step += 1

@@ -6,8 +6,9 @@
 #   - peak LR 1e-3 instead of 1e-4, to make the most of 300 steps (the paper runs ~19k): measured on the default
 #     dataset, test CRPS (All, 100 ms, centred 60 s) 5.97 at 1e-3 vs 8.64 at 1e-4 (constant predictor 11.40);
 #   - the final test metrics score the centred 60 s of each test episode (24,000 stride-1 windows of ~168,000);
-#     `fdn evaluate OUT/checkpoints/E5 --data DIR` scores every window (~5-6 min on 2 cores).
-# Measured on the 2-core CPU (shared): ~5 min training + ~1 min evaluation.
+#     `fdn evaluate OUT/checkpoints/E5 --data DIR` scores every window (~5-10 min on the 2 shared cores).
+# Measured on the shared 2-core CPU (default dataset): training + evaluation 3.1 min when the CPU was free,
+# up to ~8 min when other jobs competed for it.
 model_config: estimator/fdn.yaml
 epochs: 5
 batch_size: 64

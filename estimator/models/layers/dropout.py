@@ -3,9 +3,10 @@
 ``torch.nn.functional.dropout`` on CPU spends most of its time in ``bernoulli_`` and boolean masking. Here each
 element gets a uniformly random integer ``r`` of ``bits`` bits (32: two per 64-bit draw; 16: four) and the float
 mask is built arithmetically: ``m = clamp((float(r) - t) s, 0, s)`` with ``s = 1 / (1 - p)`` and
-``t = r_min + round(p 2^bits)`` (``r - t`` is integer-valued: <= 0 -> dropped, >= 1 -> kept with value s). With 32 bits the drop
-probability is ``p`` to within ~1e-7 (float32 rounding of ``r`` next to ``t``; finer than ``torch.rand``'s 2^-24
-grid); with 16 bits it is ``round(p 2^16) / 2^16`` (0.2 -> 0.1999969) and the scale is ``1 / (1 - that)``.
+``t = r_min + round(p 2^bits)`` (``r - t`` is integer-valued: <= 0 -> dropped, >= 1 -> kept with value s).
+With 32 bits the drop probability is ``p`` to within ~1e-7 (float32 rounding of ``r`` next to ``t``; finer than
+``torch.rand``'s 2^-24 grid); with 16 bits it is ``round(p 2^16) / 2^16`` (0.2 -> 0.1999969) and the scale is
+``1 / (1 - that)``.
 Uses (and advances) the default torch generator, so ``torch.manual_seed`` makes it reproducible.
 """
 
