@@ -18,6 +18,8 @@ tooth forces into an unrealistic bouncing impact cycle. Per tooth and step:
   field), ``g`` the tooth's per-pass log-normal gain (heterogeneity), times a chipping spike factor (Poisson
   events), limited by brittle fracture ``F_t <- S f_frac tanh(F_t / (S f_frac))``; radial ``F_r = K_r F_t``
   (pushes the drum out of the cut), axial ``F_a = ±K_a F_t`` (pick lean);
+* the drum angle advances at the hydraulic motor's fluctuating, load-drooping speed (:class:`ToolParams`); a
+  tooth pass can miss its engagement (``miss_prob``);
 * an elastic (penalty) contact of the drum body (radius ``R - protrusion``, instantaneous pose) with uncut material;
 * the summed wrench passes a critically damped 2nd-order low-pass (``contact_filter_hz``, pick-holder compliance).
 
@@ -71,6 +73,10 @@ class MaterialParams:
             follow the arm's mean path (the crushed zone and the tool's own compliance absorb the fast arm
             vibration), which keeps the tooth-pass forces from locking into a bouncing impact cycle; the elastic
             body contact uses the instantaneous pose.
+        miss_prob: probability that a tooth pass misses its engagement (the pick slides over crushed material
+            left by the previous pass); the pass gain is then multiplied by ``miss_gain``.
+        fine_cov, fine_corr_m: CoV and correlation length [m] of a fine-scale strength field (grain / pore
+            heterogeneity at the scale of one tooth pass), multiplied onto the slow field.
         fracture_force: brittle-fracture limit of the tangential force per tooth at unit strength, N (the chip
             breaks off): the tooth force saturates smoothly, ``F = F_cap tanh(F / F_cap)``, ``F_cap = S f_frac``.
     """
@@ -91,6 +97,10 @@ class MaterialParams:
     contact_filter_hz: float = 10.0
     engagement_tau_s: float = 0.3
     fracture_force: float = 112.0
+    miss_prob: float = 0.06
+    miss_gain: float = 0.15
+    fine_cov: float = 0.15
+    fine_corr_m: float = 1.0e-3
 
     def as_dict(self) -> dict:
         """JSON-serialisable parameters."""
@@ -102,7 +112,14 @@ class MaterialParams:
 
 @dataclass(frozen=True)
 class ToolParams:
-    """Grinder drum: radius [m], width [m], teeth, speed [RPM], per-tooth runout [m], tooth protrusion [m]."""
+    """Grinder drum: radius [m], width [m], teeth, speed [RPM], per-tooth runout [m], tooth protrusion [m].
+
+    The drum is driven by a hydraulic motor, so its speed is not constant: ``ω = ω_nom (1 + w − slip·min(|M_y| /
+    torque_ref, 2))``, with ``w`` an Ornstein-Uhlenbeck process of standard deviation ``speed_cov`` and correlation
+    time ``speed_corr_s`` [s] (flow/pressure fluctuation of the motor circuit) and a load-dependent slip (leakage
+    grows with the motor pressure, i.e. with the cutting torque ``M_y`` [Nm]): ``slip`` is the speed droop at
+    ``torque_ref`` [Nm]. This decorrelates the tooth-pass phase within a fraction of a second.
+    """
 
     radius: float = 0.075
     width: float = 0.040
@@ -111,6 +128,10 @@ class ToolParams:
     runout: float = 0.15e-3
     pitch_jitter: float = 0.06
     protrusion: float = 0.004
+    speed_cov: float = 0.03
+    speed_corr_s: float = 0.4
+    slip: float = 0.03
+    torque_ref: float = 40.0
 
     def as_dict(self) -> dict:
         """JSON-serialisable parameters."""
@@ -179,10 +200,10 @@ class GrindingModel:
         self.top = self.top_nominal + offset_z
         rng = np.random.default_rng(seed)
         self.rand = random.Random(int(rng.integers(0, 2**63 - 1)))
-        self.strength = np.ascontiguousarray(
-            material.strength_scale * strength_field(self.nx, self.dx, material.field_corr_m, material.field_cov, rng),
-            dtype=np.float64,
-        )
+        field = strength_field(self.nx, self.dx, material.field_corr_m, material.field_cov, rng)
+        if material.fine_cov > 0.0:
+            field = field * strength_field(self.nx, self.dx, material.fine_corr_m, material.fine_cov, rng)
+        self.strength = np.ascontiguousarray(material.strength_scale * field, dtype=np.float64)
         n = int(tool.n_teeth)
         self.n_teeth = n
         self.omega = tool.rpm * TWO_PI / 60.0
@@ -249,6 +270,17 @@ class GrindingModel:
         gp[_k.GP_R_MAX] = max(teeth[_k.T_RADIUS].tolist())
         gp[_k.GP_LENGTH] = self.length
         gp[_k.GP_TOP] = self.top
+        if tool.speed_corr_s <= 0 or tool.torque_ref <= 0 or tool.speed_cov < 0:
+            raise ValueError(f"GrindingModel.reset: ToolParams speed_corr_s={tool.speed_corr_s} and torque_ref="
+                             f"{tool.torque_ref} must be > 0, speed_cov={tool.speed_cov} >= 0")
+        gp[_k.GP_SPEED_COV] = tool.speed_cov
+        gp[_k.GP_SPEED_TAU] = tool.speed_corr_s
+        gp[_k.GP_SLIP] = tool.slip
+        gp[_k.GP_TORQUE_REF] = tool.torque_ref
+        gp[_k.GP_MISS_PROB] = material.miss_prob
+        gp[_k.GP_MISS_GAIN] = material.miss_gain
+        self._gs[_k.GS_SPEED] = self.rand.gauss(0.0, tool.speed_cov)
+        self._gs[_k.GS_SPEED_RATIO] = 1.0
         self._gp = gp
         # the step's random draws, pre-drawn in order from ``self.rand`` (bitwise the same stream)
         self._rbuf = np.array([self.rand.random() for _ in range(_RBUF_SIZE)])

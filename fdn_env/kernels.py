@@ -38,6 +38,7 @@ HALF_PI = 0.5 * math.pi
 P_TANK = 0.3e6
 P_MIN = 0.05e6
 NV_MAGICCONST = 4 * math.exp(-0.5) / math.sqrt(2.0)
+SQRT3 = math.sqrt(3.0)
 
 # hydraulics parameter columns
 (HP_ROTARY, HP_SIGN, HP_AREA_A, HP_AREA_B, HP_KV, HP_DP_LIN, HP_SQRT_LIN, HP_BETA, HP_LEAK, HP_TAU, HP_DB,
@@ -50,15 +51,18 @@ HS_N = 5
 # grinding parameters
 (GP_X0, GP_DX, GP_NX, GP_OMEGA, GP_WIDTH, GP_KC, GP_MC, GP_KTE, GP_KR, GP_KA, GP_FCAP, GP_ENG_TAU, GP_CHIP_RATE,
  GP_CHIP_DUR_LO, GP_CHIP_DUR_HI, GP_CHIP_AMP_LO, GP_CHIP_AMP_HI, GP_GAIN_MU, GP_GAIN_SIGMA, GP_FILTER_HZ,
- GP_RADIUS, GP_PROTRUSION, GP_STIFFNESS, GP_N_TEETH, GP_R_MAX, GP_LENGTH, GP_TOP) = range(27)
-GP_N = 27
+ GP_RADIUS, GP_PROTRUSION, GP_STIFFNESS, GP_N_TEETH, GP_R_MAX, GP_LENGTH, GP_TOP, GP_SPEED_COV, GP_SPEED_TAU,
+ GP_SLIP, GP_TORQUE_REF, GP_MISS_PROB, GP_MISS_GAIN) = range(33)
+GP_N = 33
 # grinding state
 GS_ANGLE, GS_REMOVED, GS_POSE_SET, GS_POSE_X, GS_POSE_Z = range(5)
 GS_LP1 = 5
 GS_LP2 = 11
 GS_WRENCH = 17
 GS_RCURSOR = 23
-GS_N = 24
+GS_SPEED = 24  # Ornstein-Uhlenbeck relative drum-speed fluctuation, -
+GS_SPEED_RATIO = 25  # last drum speed / nominal, -
+GS_N = 26
 # per-tooth rows
 T_OFFSET, T_RADIUS, T_Y, T_LEAN, T_GAIN, T_CHIP_SMOOTH, T_CHIP_STEPS, T_CHIP_FACTOR, T_ENGAGED = range(9)
 T_N = 9
@@ -265,7 +269,19 @@ def grinding_step(gp, gs, teeth, height, strength, rbuf, cx, cz, h):
     dx = gp[GP_DX]
     x0 = gp[GP_X0]
     nx = height.shape[0]
-    da = gp[GP_OMEGA] * h
+    # hydraulic drum motor: load-dependent slip (speed droop with the last drum torque) + OU speed fluctuation
+    w = gs[GS_SPEED]
+    load = abs(gs[GS_WRENCH + 4]) / gp[GP_TORQUE_REF]
+    if load > 2.0:
+        load = 2.0
+    ratio = 1.0 + w - gp[GP_SLIP] * load
+    if ratio < 0.2:
+        ratio = 0.2
+    gs[GS_SPEED_RATIO] = ratio
+    da = gp[GP_OMEGA] * h * ratio
+    tau = gp[GP_SPEED_TAU]
+    xi = SQRT3 * (2.0 * _rand(gs, rbuf) - 1.0)  # unit-variance uniform innovation
+    gs[GS_SPEED] = w - w * h / tau + gp[GP_SPEED_COV] * math.sqrt(2.0 * h / tau) * xi
     a_prev_base = gs[GS_ANGLE]
     angle = a_prev_base + da
     if angle > math.pi:
@@ -287,7 +303,10 @@ def grinding_step(gp, gs, teeth, height, strength, rbuf, cx, cz, h):
         if a1 <= -HALF_PI or a0 >= HALF_PI:
             continue
         if a0 < -HALF_PI:  # the tooth enters the lower half: a new pass
-            teeth[T_GAIN, k] = _lognormvariate(gs, rbuf, gp[GP_GAIN_MU], gp[GP_GAIN_SIGMA])
+            g_pass = _lognormvariate(gs, rbuf, gp[GP_GAIN_MU], gp[GP_GAIN_SIGMA])
+            if _rand(gs, rbuf) < gp[GP_MISS_PROB]:  # missed engagement: the pick slides over crushed material
+                g_pass *= gp[GP_MISS_GAIN]
+            teeth[T_GAIN, k] = g_pass
             a0 = -HALF_PI
         if a1 > HALF_PI:
             a1 = HALF_PI

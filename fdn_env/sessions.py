@@ -141,15 +141,27 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         kte=300.0 * _u(rng, 0.8, 1.2),
         kr=_u(rng, 0.5, 0.7),
         ka=_u(rng, 0.1, 0.2),
-        pass_cov=float(ov.get("pass_cov", _u(rng, 0.22, 0.28) if soft else _u(rng, 0.18, 0.24))),
+        pass_cov=float(ov.get("pass_cov", _u(rng, 0.25, 0.35) if soft else _u(rng, 0.22, 0.32))),
         chip_rate=float(ov.get("chip_rate", _u(rng, 0.002, 0.005) if soft else _u(rng, 0.004, 0.008))),
         field_cov=_u(rng, 0.12, 0.22),
         field_corr_m=_u(rng, 0.015, 0.04),
+    )
+    # stochastic engagement (drawn after the original fields so the earlier draws keep their order)
+    material = replace(
+        material,
+        miss_prob=_u(rng, 0.03, 0.10),
+        miss_gain=_u(rng, 0.05, 0.3),
+        fine_cov=_u(rng, 0.10, 0.20),
+        fine_corr_m=_u(rng, 0.5e-3, 2.0e-3),
     )
     tool = ToolParams(
         radius=0.075 * _u(rng, 0.99, 1.01),
         n_teeth=int(ov.get("n_teeth", 4)),
         runout=_u(rng, 0.0, 0.03e-3),
+        speed_cov=_u(rng, 0.02, 0.05),
+        speed_corr_s=_u(rng, 0.2, 1.0),
+        slip=_u(rng, 0.02, 0.05),
+        torque_ref=_u(rng, 35.0, 45.0),
     )
 
     # ---- hydraulics

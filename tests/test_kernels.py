@@ -54,6 +54,7 @@ class _ReferenceGrinding:
         self._lp1 = [0.0] * 6
         self._lp2 = [0.0] * 6
         self._pose = None
+        self._speed = float(g._gs[K.GS_SPEED])
 
     def step(self, cx: float, cy: float, cz: float, h: float) -> tuple[float, float, float, float, float, float]:
         """Advance the drum by ``h`` [s] at centre (cx, cy, cz) [m]; returns the wrench on the tool (base frame).
@@ -77,7 +78,13 @@ class _ReferenceGrinding:
         x0 = self.x0
         nx = self.nx
         rnd = self.rand
-        da = self.omega * h
+        tool = self.tool
+        w = self._speed
+        load = min(abs(self._lp2[4]) / tool.torque_ref, 2.0)
+        ratio = max(1.0 + w - tool.slip * load, 0.2)
+        da = self.omega * h * ratio
+        xi = math.sqrt(3.0) * (2.0 * rnd.random() - 1.0)
+        self._speed = w - w * h / tool.speed_corr_s + tool.speed_cov * math.sqrt(2.0 * h / tool.speed_corr_s) * xi
         a_prev_base = self.angle
         self.angle = a_prev_base + da
         if self.angle > math.pi:
@@ -98,7 +105,10 @@ class _ReferenceGrinding:
             if a1 <= -HALF_PI or a0 >= HALF_PI:
                 continue
             if a0 < -HALF_PI:  # the tooth enters the lower half: a new pass
-                self.gain[k] = rnd.lognormvariate(self._gain_mu, self._gain_sigma)
+                g_pass = rnd.lognormvariate(self._gain_mu, self._gain_sigma)
+                if rnd.random() < mat.miss_prob:
+                    g_pass *= mat.miss_gain
+                self.gain[k] = g_pass
                 a0 = -HALF_PI
             if a1 > HALF_PI:
                 a1 = HALF_PI
@@ -230,7 +240,11 @@ def test_grinding_kernel_matches_the_python_reference(chip_rate):
     np.testing.assert_allclose(g.height, ref.height, rtol=0, atol=1e-15)
     assert g.removed_volume == pytest.approx(ref.removed_volume, rel=1e-12)
     np.testing.assert_allclose(g.gain, ref.gain, rtol=1e-12)
-    assert int(g._gs[K.GS_RCURSOR]) == ref.rand._i  # same number of random draws
+    # same position in the random stream (the model's buffer may have been refilled, shifting its cursor)
+    cur = int(g._gs[K.GS_RCURSOR])
+    assert g._rbuf[cur - 1] == ref.rand._values[ref.rand._i - 1]
+    assert g._rbuf[cur] == ref.rand._values[ref.rand._i]
+    assert ref.rand._i > 3000  # one drum-speed draw per step + the per-pass draws
     if chip_rate > 0:
         assert ref.rand._i > 50  # chipping draws exercised
 
@@ -369,3 +383,32 @@ def test_same_seed_is_bitwise_identical_across_processes():
     out = [subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, check=True).stdout.strip()
            for _ in range(2)]
     assert out[0] == out[1] and len(out[0]) == 64
+
+
+def test_drum_speed_fluctuates_and_droops_under_load():
+    """The hydraulic drum motor: OU speed fluctuation of about ``speed_cov``, and slip proportional to the torque."""
+    g = GrindingModel(0.6, 0.5, 0.12, 0.1)
+    g.reset(MaterialParams(), ToolParams(speed_cov=0.04, speed_corr_s=0.3, slip=0.0), seed=1)
+    ratios = []
+    for _ in range(20000):  # 20 s off the block (no load)
+        g.step(0.2, 0.0, 0.5, 1e-3)
+        ratios.append(g._gs[K.GS_SPEED_RATIO])
+    ratios = np.array(ratios)
+    assert 0.02 < ratios.std() < 0.07
+    assert abs(ratios.mean() - 1.0) < 0.03
+    lag = int(0.3 / 1e-3)  # correlation at one correlation time is about exp(-1)
+    r = np.corrcoef(ratios[:-lag], ratios[lag:])[0, 1]
+    assert 0.15 < r < 0.6
+    g.reset(MaterialParams(), ToolParams(speed_cov=0.0, slip=0.04, torque_ref=40.0), seed=1)
+    g._gs[K.GS_WRENCH + 4] = -20.0  # half the reference drum torque
+    g.step(0.2, 0.0, 0.5, 1e-3)
+    assert g._gs[K.GS_SPEED_RATIO] == pytest.approx(1.0 - 0.02, abs=1e-6)
+
+
+def test_missed_engagements_scale_the_pass_gain():
+    mat = MaterialParams(miss_prob=1.0, miss_gain=0.1, pass_cov=0.2)
+    g = GrindingModel(0.6, 0.5, 0.12, 0.1)
+    g.reset(mat, ToolParams(), seed=2)
+    for _ in range(2000):  # > 3 revolutions: every tooth starts new passes
+        g.step(0.2, 0.0, 0.5, 1e-3)
+    assert np.all(g.gain < 0.3) and np.all(g.gain > 0.02)
