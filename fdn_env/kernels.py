@@ -661,14 +661,26 @@ def _solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2):
 # ---------------------------------------------------------------------------------------------- sensors
 @njit(cache=True)
 def sensor_readings(qpos, enc_offset, enc_res, dp_true, dp_offset, dp_std, dp_lsb, ft_true, ft_bias, ft_drift,
-                    ft_fs, drift_std, noise_frac, z, q_out, dp_out, ft_out):
+                    ft_fs, drift_std, noise_frac, z, q_out, dp_out, ft_out, line_c, line_x, ripple_pa, ripple_wt,
+                    ripple_phase):
     """:class:`SensorSuite` encoders + pressures + force_torque of one tick from the standard normals ``z`` (18,):
-    Δp noise, F/T drift increments, F/T noise (in that order, as the Python methods draw them)."""
+    Δp noise, F/T drift increments, F/T noise (in that order, as the Python methods draw them).
+
+    The Δp chain: hydraulic line (``line_c`` (n, 6) ZOH coefficients, state ``line_x`` (n, 2) updated in place),
+    then offset + aliased supply ripple ``ripple_pa * sin(ripple_wt + ripple_phase)`` + white noise, quantised."""
     for i in range(q_out.shape[0]):
         q_out[i] = np.round((qpos[i] + enc_offset[i]) / enc_res) * enc_res
     n = dp_out.shape[0]
     for i in range(n):
-        noisy = dp_true[i] + dp_offset[i] + (0.0 + dp_std * z[i])
+        u = dp_true[i]
+        x0 = line_x[i, 0]
+        x1 = line_x[i, 1]
+        y0 = line_c[i, 0] * x0 + line_c[i, 1] * x1 + line_c[i, 4] * u
+        y1 = line_c[i, 2] * x0 + line_c[i, 3] * x1 + line_c[i, 5] * u
+        line_x[i, 0] = y0
+        line_x[i, 1] = y1
+        ripple = ripple_pa * np.sin(ripple_wt + ripple_phase[i])
+        noisy = y0 + dp_offset[i] + ripple + (0.0 + dp_std * z[i])
         dp_out[i] = np.round(noisy / dp_lsb) * dp_lsb
     for i in range(6):
         ft_drift[i] += (0.0 + drift_std * z[n + i]) * ft_fs[i]

@@ -3,7 +3,14 @@
 ``sample_session(session, rng, overrides)`` draws everything that differs between episodes: block material (the
 ``stiff`` block is ≈3× stronger), the operator's feed (soft ≈1.5 mm/s, stiff ≈0.45 mm/s), plunge depth ``d_z`` and
 traverse length ``d_x``, hydraulic parameters (bulk modulus, supply, friction, leakage, valve bandwidth and dead band),
-link masses, sensor imperfections and the block pose. ``overrides`` (flat keys, see :data:`OVERRIDE_KEYS`) pin
+link masses, sensor imperfections and the block pose.
+
+Δp sensing chain (drawn last, after everything above, so the other draws keep their values): per joint a hydraulic
+line between chamber and valve-block transducer, second-order low-pass with natural frequency ``U(4, 10)`` Hz and
+damping ``U(0.5, 0.9)``; the aliased supply pulsation in Δp is ``U(0, 0.02)`` of the supply ripple amplitude. The
+total broadband Δp noise (white ``U(0.01, 0.02)`` MPa + ripple residual + quantisation) stays ≈ 0.01–0.021 MPa rms.
+Overrides ``dp_line_hz`` / ``dp_line_zeta`` (scalars, all joints; ``dp_line_hz = 0`` disables the line) and
+``dp_ripple_frac``. ``overrides`` (flat keys, see :data:`OVERRIDE_KEYS`) pin
 any of them, e.g. ``{"feed": 1e-3, "d_z": 0.012, "start": "slot", "seconds": 20}``.
 
 Start modes: ``"above"`` (full episodes: the drum starts above the surface near the block's +x end, approaches,
@@ -34,7 +41,7 @@ MAX_PLAN_S = 540.0
 OVERRIDE_KEYS = (
     "feed", "d_z", "d_x", "plunge_rate", "start", "seconds", "static_s", "strength_scale", "pass_cov",
     "chip_rate", "n_teeth", "supply_pressure", "supply_ripple", "beta", "pause_rate", "force_limit",
-    "jitter_cov", "block_offset_x", "block_offset_z", "x_start",
+    "jitter_cov", "block_offset_x", "block_offset_z", "x_start", "dp_line_hz", "dp_line_zeta", "dp_ripple_frac",
 )
 
 
@@ -228,6 +235,27 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         float(ov.get("block_offset_x", _u(rng, -0.005, 0.005))),
         float(ov.get("block_offset_z", _u(rng, -0.005, 0.005))),
     )
+    hold_gain_scale = _u(rng, 0.8, 1.2)
+    operator_seed = int(rng.integers(0, 2**31 - 1))
+    # ---- Δp sensing chain (hydraulic lines + supply pulsation), drawn last
+    line_hz = tuple(float(x) for x in rng.uniform(4.0, 10.0, 6))
+    line_zeta = tuple(float(x) for x in rng.uniform(0.5, 0.9, 6))
+    ripple_frac = _u(rng, 0.0, 0.02)
+    if "dp_line_hz" in ov:
+        line_hz = (float(ov["dp_line_hz"]),) * 6
+    if "dp_line_zeta" in ov:
+        line_zeta = (float(ov["dp_line_zeta"]),) * 6
+    ripple_frac = float(ov.get("dp_ripple_frac", ripple_frac))
+    if not all(z > 0.0 for z in line_zeta) or ripple_frac < 0.0:
+        raise ValueError(f"sample_session: need dp_line_zeta > 0 and dp_ripple_frac >= 0, got {line_zeta[0]}, "
+                         f"{ripple_frac}")
+    sensors = replace(
+        sensors,
+        line_hz=line_hz,
+        line_zeta=line_zeta,
+        ripple_pa=ripple_frac * supply.ripple * supply.pressure,
+        ripple_hz=supply.ripple_hz,
+    )
     return SessionParams(
         session=session,
         material=material,
@@ -238,6 +266,6 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         plan=plan,
         mass_scale=mass_scale,
         block_offset=block_offset,
-        hold_gain_scale=_u(rng, 0.8, 1.2),
-        operator_seed=int(rng.integers(0, 2**31 - 1)),
+        hold_gain_scale=hold_gain_scale,
+        operator_seed=operator_seed,
     )

@@ -305,6 +305,25 @@ def test_sensor_read_equals_the_three_methods():
         np.testing.assert_array_equal(want, b.force_torque(np.zeros(6), 0.01))
 
 
+def test_sensor_read_equals_pressures_with_lines_and_ripple():
+    """The compiled Δp chain (per-joint lines, aliased ripple) is the Python reference, reading for reading."""
+    prm = SensorParams(line_hz=(4.0, 5.5, 7.0, 8.5, 10.0, 0.0), line_zeta=(0.5, 0.6, 0.7, 0.8, 0.9, 0.7),
+                       ripple_pa=8.0e3, ripple_hz=230.0)
+    a = SensorSuite(prm, np.random.default_rng(4))
+    b = SensorSuite(prm, np.random.default_rng(4))
+    rng = np.random.default_rng(1)
+    dp = rng.normal(size=6) * 1e6
+    for _ in range(300):
+        dp = dp + rng.normal(size=6) * 2e5
+        q, ft = rng.normal(size=6), rng.normal(size=6) * 50
+        qa, dpa, fta = a.read(q, dp, ft, 0.01)
+        np.testing.assert_array_equal(qa, b.encoders(q))
+        np.testing.assert_array_equal(dpa, b.pressures(dp, 0.01))
+        np.testing.assert_array_equal(fta, b.force_torque(ft, 0.01))
+    np.testing.assert_array_equal(a.line_state, b.line_state)
+    assert not np.allclose(a.line_state[:5, 1], 0.0)  # the lines are live (non-zero rate state)
+
+
 def _reference_valve(sim, v, q, qd, qref, active):
     """The original numpy tool_velocity_to_valve arithmetic."""
     from fdn_env.arm_model import planar_jacobian

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from fdn_env.arm_model import ArmGeometry, build_model, planar_forward, planar_inverse, planar_jacobian
-from fdn_env.sensors import Decimator, fir_taps
+from fdn_env.sensors import Decimator, SensorParams, SensorSuite, fir_taps, line_coefficients
+from fdn_env.sessions import sample_session
 from fdn_env.sim import GrindingSimulator, SimConfig
 
 
@@ -195,3 +196,56 @@ def test_shipped_mjcf_asset_matches_the_generator():
     assert text == _ASSET_HEADER + build_mjcf()
     m = mujoco.MjModel.from_xml_path(str(default_asset_path()))
     assert m.nq == 6 and m.nsensor == 2
+
+
+def _quiet_sensors(**kw) -> SensorSuite:
+    """A sensor suite without Δp offset/noise/quantisation error worth speaking of (LSB 1 µPa)."""
+    prm = SensorParams(dp_offset_std=0.0, dp_noise_std=0.0, dp_lsb=1e-6, **kw)
+    return SensorSuite(prm, np.random.default_rng(0))
+
+
+def test_pressure_line_is_a_second_order_low_pass():
+    hz, zeta, dt = 6.0, 0.6, 0.01
+    s = _quiet_sensors(line_hz=(hz,) * 6, line_zeta=(zeta,) * 6)
+    # steady state from the first reading: a constant chamber Δp is read unchanged
+    for _ in range(5):
+        np.testing.assert_allclose(s.pressures(np.full(6, 3.0e6), dt), 3.0e6, atol=1e-5)
+    w0 = 2 * math.pi * hz
+    for f, settle in ((1.0, 300), (6.0, 300), (15.0, 300)):
+        s = _quiet_sensors(line_hz=(hz,) * 6, line_zeta=(zeta,) * 6)
+        t = np.arange(settle + 400) * dt
+        u = 1.0e5 * np.sin(2 * math.pi * f * t)
+        y = np.array([s.pressures(np.full(6, ui), dt)[0] for ui in u])[settle:]
+        ref = np.exp(-2j * math.pi * f * t[settle:])  # lock-in amplitude and phase at f
+        gain_meas = 2 * abs((y * ref).mean()) / 1.0e5
+        w = 2 * math.pi * f
+        h = w0**2 / (w0**2 - w**2 + 2j * zeta * w0 * w) * np.sinc(f * dt)  # line x zero-order hold of the tick
+        assert gain_meas == pytest.approx(abs(h), rel=0.03), (f, gain_meas, abs(h))
+    assert abs(h) < 0.2  # 15 Hz chamber content is strongly attenuated at the transducer
+
+
+def test_pressure_line_zero_hz_is_transparent_and_coefficients_are_checked():
+    np.testing.assert_array_equal(line_coefficients((0.0,) * 2, (0.7,) * 2, 2, 0.01)[:, 4], 1.0)
+    s = _quiet_sensors(line_hz=(0.0,) * 6)
+    u = np.linspace(-1e6, 1e6, 6)
+    np.testing.assert_allclose(s.pressures(u, 0.01), u, atol=1e-5)
+    np.testing.assert_allclose(s.pressures(-u, 0.01), -u, atol=1e-5)
+    with pytest.raises(ValueError, match="line_zeta"):
+        line_coefficients((5.0,), (0.0,), 1, 0.01)
+
+
+def test_session_pressure_chain_ranges_and_total_noise():
+    for seed in range(6):
+        sp = sample_session("soft" if seed % 2 else "stiff", np.random.default_rng(seed))
+        p = sp.sensors
+        assert len(p.line_hz) == 6 and all(4.0 <= x <= 10.0 for x in p.line_hz)
+        assert all(0.5 <= z <= 0.9 for z in p.line_zeta)
+        assert 0.0 <= p.ripple_pa <= 0.02 * sp.supply.ripple * sp.supply.pressure + 1e-9
+        assert p.ripple_hz == sp.supply.ripple_hz
+        suite = SensorSuite(p, np.random.default_rng(seed))
+        assert 0.01e6 <= suite.dp_noise_rms() <= 0.021e6
+        # measured broadband noise of a constant chamber Δp equals the documented total
+        r = np.array([suite.pressures(np.full(6, 2.0e6), 0.01) for _ in range(4000)])
+        assert r.std(0).mean() == pytest.approx(suite.dp_noise_rms(), rel=0.06)
+    sp = sample_session("soft", np.random.default_rng(0), {"dp_line_hz": 0.0, "dp_ripple_frac": 0.0})
+    assert sp.sensors.line_hz == (0.0,) * 6 and sp.sensors.ripple_pa == 0.0
