@@ -7,17 +7,22 @@ surface is invariant in y across the slot and the height map is stored as an x-p
 ``dx`` (0.5 mm); :meth:`GrindingModel.height_map` expands it to ``(n_x, n_y)`` over the block width (cells outside
 the slot keep the original surface).
 
-Per physics step each tooth sweeps the columns its tip passes; the chip in a column is ``h = H - z_tip`` and the
-column is cut down to the tip. The teeth follow the arm's *mean* path (the drum pose smoothed with a 0.3 s time
-constant): the crushed zone and the tool's own compliance absorb the fast arm vibration, which otherwise locks the
-tooth forces into an unrealistic bouncing impact cycle. Per tooth and step:
+The drum carries many picks (``ToolParams.n_teeth``, 16–36 in the sessions) on a helix with uneven spacing and
+tip-height runout; each pick cuts a kerf ``b·lacing/n`` wide, so its chip is ``λ = n/lacing`` times the slot-mean
+chip of the y-averaged profile. Per physics step each tooth (pick) sweeps the columns its tip passes; the chip in a
+column is ``h = H - z_tip`` and the column is cut down to the tip. The teeth follow the arm's *mean* path (the drum
+pose smoothed with a 0.3 s time constant): the crushed zone and the tool's own compliance absorb the fast arm
+vibration, which otherwise locks the tooth forces into an unrealistic bouncing impact cycle. Per tooth and step:
 
 * chip area ``A = Σ h dx`` and mean chip thickness ``h_c = A / (R Δa)`` along the swept arc;
-* tangential force (Kienzle, specific-energy form) ``F_t = g S b (k_c A/(R Δa) (ĥ/h0)^(-m_c) + k_te)`` where
-  ``ĥ`` is the tooth's smoothed chip thickness, ``S`` the local block strength (spatially correlated log-normal
-  field), ``g`` the tooth's per-pass log-normal gain (heterogeneity), times a chipping spike factor (Poisson
-  events), limited by brittle fracture ``F_t <- S f_frac tanh(F_t / (S f_frac))``; radial ``F_r = K_r F_t``
-  (pushes the drum out of the cut), axial ``F_a = ±K_a F_t`` (pick lean);
+* tangential force (Kienzle, specific-energy form) ``F_t = g S b (k_c A/(R Δa) (λĥ/h0)^(-m_c) + k_te/λ)``
+  where ``ĥ`` is the tooth's smoothed chip thickness, ``S`` the local block strength (spatially correlated
+  log-normal field), ``g`` the tooth's per-pass log-normal gain (heterogeneity), times the size factor of the
+  current chip fragment: gypsum breaks brittlely, so a pick's chip comes off as a sequence of fragments of random
+  life (``chip_duration_s``) and log-normal size (``frag_cov``), a fraction ``chip_rate`` of them large breakouts
+  (``chip_amp``) — the summed cutting force is a random sum of many short fracture pulses (shot noise) rather than
+  a periodic tooth-pass train; limited by brittle fracture ``F_t <- S f_frac tanh(F_t / (S f_frac))`` (per pick);
+  radial ``F_r = K_r F_t`` (pushes the drum out of the cut), axial ``F_a = ±K_a F_t`` (pick lean);
 * the drum angle advances at the hydraulic motor's fluctuating, load-drooping speed (:class:`ToolParams`); a
   tooth pass can miss its engagement (``miss_prob``);
 * an elastic (penalty) contact of the drum body (radius ``R - protrusion``, instantaneous pose) with uncut material;
@@ -27,7 +32,7 @@ The resulting wrench on the tool (force, and moment about the drum centre, base 
 through ``xfrc_applied``.
 
 Implementation: the state lives in float64 arrays (``height``, ``strength``, packed tooth/scalar state) and a step is
-the compiled :func:`fdn_env.kernels.grinding_step`. The step's random draws (per-pass gains, chipping) come from
+the compiled :func:`fdn_env.kernels.grinding_step`. The step's random draws (per-pass gains, chip fragments) come from
 ``self.rand`` (``random.Random``) pre-drawn in order into a buffer, so they are bitwise the stream the pure-Python
 model drew. Parameters are packed at :meth:`GrindingModel.reset` (replace ``material``/``tool`` through ``reset``).
 """
@@ -62,9 +67,10 @@ class MaterialParams:
         kte: edge (ploughing) force per unit width, N/m.
         kr: radial/tangential force ratio.  ka: axial/tangential force ratio.
         pass_cov: coefficient of variation of the per-tooth-pass log-normal gain.
-        chip_rate: probability per engaged tooth step of a chipping event.
-        chip_amp: (lo, hi) uniform amplitude factor of chipping events.
-        chip_duration_s: (lo, hi) uniform duration of chipping events, s.
+        chip_rate: probability that a chip fragment is a brittle breakout of a large chunk.
+        chip_amp: (lo, hi) uniform extra amplitude factor of a brittle breakout.
+        chip_duration_s: (lo, hi) uniform life of one chip fragment (time from its start to its fracture), s.
+        frag_cov: CoV of the log-normal (mean 1) size factor of each chip fragment (brittle, random fracture).
         field_cov: CoV of the spatial strength field.  field_corr_m: its correlation length, m.
         contact_stiffness: drum-body penalty stiffness per unit width and penetration, N/m² per m.
         contact_filter_hz: corner frequency of the critically damped 2nd-order low-pass between the tooth-tip
@@ -87,20 +93,21 @@ class MaterialParams:
     kte: float = 300.0
     kr: float = 0.6
     ka: float = 0.15
-    pass_cov: float = 0.25
-    chip_rate: float = 0.004
-    chip_amp: tuple[float, float] = (1.3, 2.0)
-    chip_duration_s: tuple[float, float] = (0.02, 0.06)
+    pass_cov: float = 0.5
+    chip_rate: float = 0.03
+    chip_amp: tuple[float, float] = (1.5, 3.0)
+    chip_duration_s: tuple[float, float] = (0.010, 0.050)
     field_cov: float = 0.12
     field_corr_m: float = 0.02
     contact_stiffness: float = 2.5e9
     contact_filter_hz: float = 10.0
     engagement_tau_s: float = 0.3
-    fracture_force: float = 112.0
+    fracture_force: float = 75.0
     miss_prob: float = 0.06
     miss_gain: float = 0.15
     fine_cov: float = 0.15
     fine_corr_m: float = 1.0e-3
+    frag_cov: float = 0.7
 
     def as_dict(self) -> dict:
         """JSON-serialisable parameters."""
@@ -112,7 +119,14 @@ class MaterialParams:
 
 @dataclass(frozen=True)
 class ToolParams:
-    """Grinder drum: radius [m], width [m], teeth, speed [RPM], per-tooth runout [m], tooth protrusion [m].
+    """Grinder drum: radius [m], width [m], picks, speed [RPM], per-pick height runout [m], protrusion [m].
+
+    A drum cutter carries many picks (``n_teeth``, 12–40) on a helix: pick ``k`` sits at the nominal angle
+    ``2πk/n`` plus a Gaussian spacing error (``pitch_jitter`` [rad]), at ``y`` winding ``lacing`` times across the
+    drum width per revolution, with a uniform tip-height (radius) error of ±``runout``. Each pick cuts a kerf of
+    width ``b·lacing/n``, so every strip of the slot is cut by ``lacing`` picks per revolution and a pick's chip is
+    ``λ = n/lacing`` times the slot-mean chip of the (y-averaged) height profile; a pick's spacing and height errors
+    change only its own strip, so they enter the slot-mean profile divided by ``λ``.
 
     The drum is driven by a hydraulic motor, so its speed is not constant: ``ω = ω_nom (1 + w − slip·min(|M_y| /
     torque_ref, 2))``, with ``w`` an Ornstein-Uhlenbeck process of standard deviation ``speed_cov`` and correlation
@@ -123,10 +137,11 @@ class ToolParams:
 
     radius: float = 0.075
     width: float = 0.040
-    n_teeth: int = 3
+    n_teeth: int = 24
     rpm: float = 100.0
-    runout: float = 0.15e-3
+    runout: float = 0.03e-3
     pitch_jitter: float = 0.06
+    lacing: float = 4.0
     protrusion: float = 0.004
     speed_cov: float = 0.03
     speed_corr_s: float = 0.4
@@ -210,10 +225,14 @@ class GrindingModel:
         self._gs = np.zeros(_k.GS_N)
         self._teeth = teeth = np.zeros((_k.T_N, n))
         self.angle = self.rand.uniform(-math.pi, math.pi)
-        teeth[_k.T_OFFSET] = [TWO_PI * k / n + self.rand.gauss(0.0, tool.pitch_jitter) for k in range(n)]
-        teeth[_k.T_RADIUS] = [tool.radius + self.rand.uniform(-1.0, 1.0) * tool.runout for _ in range(n)]
-        teeth[_k.T_Y] = [(0.25 if k % 2 == 0 else -0.25) * tool.width + self.rand.uniform(-0.08, 0.08) * tool.width
-                         for k in range(n)]
+        # spacing and tip-height errors act on the pick's own strip (shared with ``lacing`` picks per turn), i.e. on
+        # the slot-mean (y-averaged) profile diluted by λ = n / lacing
+        lam = max(n / tool.lacing, 1.0)
+        teeth[_k.T_OFFSET] = [TWO_PI * k / n + self.rand.gauss(0.0, tool.pitch_jitter) / lam for k in range(n)]
+        teeth[_k.T_RADIUS] = [tool.radius + self.rand.uniform(-1.0, 1.0) * tool.runout / lam for _ in range(n)]
+        # helical lacing: the picks wind ``lacing`` times across the drum width per revolution
+        teeth[_k.T_Y] = [tool.width * (((k + 0.5) * tool.lacing / n) % 1.0 - 0.5)
+                         + self.rand.uniform(-0.04, 0.04) * tool.width for k in range(n)]
         teeth[_k.T_LEAN] = [1.0 if k % 2 == 0 else -1.0 for k in range(n)]
         height = [self.top] * self.nx
         removed = 0.0
@@ -279,6 +298,13 @@ class GrindingModel:
         gp[_k.GP_TORQUE_REF] = tool.torque_ref
         gp[_k.GP_MISS_PROB] = material.miss_prob
         gp[_k.GP_MISS_GAIN] = material.miss_gain
+        if tool.lacing <= 0 or material.frag_cov < 0:
+            raise ValueError(f"GrindingModel.reset: ToolParams.lacing={tool.lacing} must be > 0 and "
+                             f"MaterialParams.frag_cov={material.frag_cov} >= 0")
+        gp[_k.GP_LACING] = tool.lacing
+        fs = math.sqrt(math.log(1.0 + material.frag_cov**2))
+        gp[_k.GP_FRAG_MU] = -0.5 * fs * fs
+        gp[_k.GP_FRAG_SIGMA] = fs
         self._gs[_k.GS_SPEED] = self.rand.gauss(0.0, tool.speed_cov)
         self._gs[_k.GS_SPEED_RATIO] = 1.0
         self._gp = gp

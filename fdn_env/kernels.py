@@ -52,8 +52,8 @@ HS_N = 5
 (GP_X0, GP_DX, GP_NX, GP_OMEGA, GP_WIDTH, GP_KC, GP_MC, GP_KTE, GP_KR, GP_KA, GP_FCAP, GP_ENG_TAU, GP_CHIP_RATE,
  GP_CHIP_DUR_LO, GP_CHIP_DUR_HI, GP_CHIP_AMP_LO, GP_CHIP_AMP_HI, GP_GAIN_MU, GP_GAIN_SIGMA, GP_FILTER_HZ,
  GP_RADIUS, GP_PROTRUSION, GP_STIFFNESS, GP_N_TEETH, GP_R_MAX, GP_LENGTH, GP_TOP, GP_SPEED_COV, GP_SPEED_TAU,
- GP_SLIP, GP_TORQUE_REF, GP_MISS_PROB, GP_MISS_GAIN) = range(33)
-GP_N = 33
+ GP_SLIP, GP_TORQUE_REF, GP_MISS_PROB, GP_MISS_GAIN, GP_LACING, GP_FRAG_MU, GP_FRAG_SIGMA) = range(36)
+GP_N = 36
 # grinding state
 GS_ANGLE, GS_REMOVED, GS_POSE_SET, GS_POSE_X, GS_POSE_Z = range(5)
 GS_LP1 = 5
@@ -294,6 +294,7 @@ def grinding_step(gp, gs, teeth, height, strength, rbuf, cx, cz, h):
     kr = gp[GP_KR]
     ka = gp[GP_KA]
     fcap = gp[GP_FCAP]
+    lace = gp[GP_N_TEETH] / gp[GP_LACING]  # λ = n / lacing: per-pick chip / slot-mean chip (kerf b / λ)
     fx = fy = fz = mx = my = mz = 0.0
     inv_dx = 1.0 / dx
     for k in range(teeth.shape[1]):
@@ -307,6 +308,7 @@ def grinding_step(gp, gs, teeth, height, strength, rbuf, cx, cz, h):
             if _rand(gs, rbuf) < gp[GP_MISS_PROB]:  # missed engagement: the pick slides over crushed material
                 g_pass *= gp[GP_MISS_GAIN]
             teeth[T_GAIN, k] = g_pass
+            teeth[T_CHIP_STEPS, k] = 0.0  # a fresh chip at the start of the pass
             a0 = -HALF_PI
         if a1 > HALF_PI:
             a1 = HALF_PI
@@ -340,20 +342,23 @@ def grinding_step(gp, gs, teeth, height, strength, rbuf, cx, cz, h):
             cs += 0.3 * (chip - cs)
             teeth[T_CHIP_SMOOTH, k] = cs
             gs[GS_REMOVED] += area * b
-            if teeth[T_CHIP_STEPS, k] <= 0.0 and _rand(gs, rbuf) < gp[GP_CHIP_RATE]:
+            if teeth[T_CHIP_STEPS, k] <= 0.0:  # the previous chip fragment broke off: a new one starts
                 lo = gp[GP_CHIP_DUR_LO]
                 hi = gp[GP_CHIP_DUR_HI]
                 dur = lo + (hi - lo) * _rand(gs, rbuf)
                 teeth[T_CHIP_STEPS, k] = max(1, int(dur / h))
-                alo = gp[GP_CHIP_AMP_LO]
-                ahi = gp[GP_CHIP_AMP_HI]
-                teeth[T_CHIP_FACTOR, k] = alo + (ahi - alo) * _rand(gs, rbuf)
+                frag = _lognormvariate(gs, rbuf, gp[GP_FRAG_MU], gp[GP_FRAG_SIGMA])
+                if _rand(gs, rbuf) < gp[GP_CHIP_RATE]:  # brittle breakout of a large chunk
+                    alo = gp[GP_CHIP_AMP_LO]
+                    ahi = gp[GP_CHIP_AMP_HI]
+                    frag *= alo + (ahi - alo) * _rand(gs, rbuf)
+                teeth[T_CHIP_FACTOR, k] = frag
             ce = cs if cs > 2e-6 else 2e-6
-            ft = s_eff * b * (kc * chip * (ce * 1e3) ** (-mc) + kte)
+            ft = s_eff * b * (kc * chip * (ce * lace * 1e3) ** (-mc) + kte / lace)
         elif teeth[T_ENGAGED, k] > 0.0:
             teeth[T_ENGAGED, k] -= 1.0
             s_eff = _strength_at(gp, strength, cx)
-            ft = s_eff * b * kte
+            ft = s_eff * b * kte / lace
         else:
             continue
         if teeth[T_CHIP_STEPS, k] > 0.0:

@@ -5,6 +5,11 @@
 traverse length ``d_x``, hydraulic parameters (bulk modulus, supply, friction, leakage, valve bandwidth and dead band),
 link masses, sensor imperfections and the block pose.
 
+Drum and chip fracture (drawn right after the tool): ``n_teeth`` picks ``U{16..36}`` on ``lacing`` ``U{3..5}``
+helical turns with spacing error ``U(0.03, 0.08)`` rad, per-pass gain CoV ``pass_cov`` (soft ``U(0.45, 0.6)``,
+stiff ``U(0.4, 0.55)``), chip-fragment size CoV ``frag_cov`` (soft ``U(0.6, 0.9)``, stiff ``U(0.5, 0.8)``) and
+breakout fraction ``chip_rate`` (soft ``U(0.02, 0.05)``, stiff ``U(0.03, 0.06)``) — see :mod:`fdn_env.grinding`.
+
 Δp sensing chain (drawn last, after everything above, so the other draws keep their values): per joint a hydraulic
 line between chamber and valve-block transducer, second-order low-pass with natural frequency ``U(4, 10)`` Hz and
 damping ``U(0.5, 0.9)``; the aliased supply pulsation in Δp is ``U(0, 0.02)`` of the supply ripple amplitude. The
@@ -148,8 +153,8 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         kte=300.0 * _u(rng, 0.8, 1.2),
         kr=_u(rng, 0.5, 0.7),
         ka=_u(rng, 0.1, 0.2),
-        pass_cov=float(ov.get("pass_cov", _u(rng, 0.25, 0.35) if soft else _u(rng, 0.22, 0.32))),
-        chip_rate=float(ov.get("chip_rate", _u(rng, 0.002, 0.005) if soft else _u(rng, 0.004, 0.008))),
+        pass_cov=float(ov.get("pass_cov", _u(rng, 0.45, 0.6) if soft else _u(rng, 0.4, 0.55))),
+        chip_rate=float(ov.get("chip_rate", _u(rng, 0.02, 0.05) if soft else _u(rng, 0.03, 0.06))),
         field_cov=_u(rng, 0.12, 0.22),
         field_corr_m=_u(rng, 0.015, 0.04),
     )
@@ -163,13 +168,16 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
     )
     tool = ToolParams(
         radius=0.075 * _u(rng, 0.99, 1.01),
-        n_teeth=int(ov.get("n_teeth", 4)),
         runout=_u(rng, 0.0, 0.03e-3),
         speed_cov=_u(rng, 0.02, 0.05),
         speed_corr_s=_u(rng, 0.2, 1.0),
         slip=_u(rng, 0.02, 0.05),
         torque_ref=_u(rng, 35.0, 45.0),
     )
+    # many-pick drum with random brittle chip fracture (drawn after the fields above to keep their order)
+    n_picks = int(ov.get("n_teeth", int(rng.integers(16, 37))))
+    tool = replace(tool, n_teeth=n_picks, lacing=float(rng.integers(3, 6)), pitch_jitter=_u(rng, 0.03, 0.08))
+    material = replace(material, frag_cov=_u(rng, 0.6, 0.9) if soft else _u(rng, 0.5, 0.8))
 
     # ---- hydraulics
     beta = float(ov.get("beta", _u(rng, 0.7e9, 1.2e9)))

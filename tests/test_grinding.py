@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -57,9 +58,9 @@ def test_cutting_force_directions_and_session_scaling():
         assert f[:, 0].mean() > 5.0  # the block resists the -x feed: +x force on the tool
         assert f[:, 4].mean() < 0.0  # cutting torque opposes the +y drum rotation
         assert f[:, 2].mean() > 0.0  # radial force pushes the drum up, out of the cut
-    # tooth-pass pulsation: strong fluctuation about the mean
+    # random chip-fracture pulses: strong fluctuation about the mean
     fx = forces["soft"][:, 0]
-    assert fx.std() > 0.5 * fx.mean()
+    assert fx.std() > 0.3 * fx.mean()
     assert np.abs(forces["stiff"][:, 0]).max() > np.abs(forces["soft"][:, 0]).max()
 
 
@@ -110,7 +111,7 @@ def test_chipping_increases_peak_force():
     depth = 0.013
     base = MaterialParams(chip_rate=0.0, pass_cov=0.0, fracture_force=1e6)
     peaks = []
-    for mat in (base, replace(base, chip_rate=0.05, chip_amp=(2.0, 2.0))):
+    for mat in (base, replace(base, chip_rate=0.5, chip_amp=(2.0, 2.0))):  # half the chip fragments break out
         g = _model(precut=(1.08, 1.0, TOP - depth + R), material=mat)
         peaks.append(_traverse(g, depth, 1.5e-3, 6.0)[1500:, 0].mean())
     assert peaks[1] > 1.2 * peaks[0]
@@ -124,4 +125,40 @@ def test_fracture_limit_bounds_the_tooth_force():
         g = _model(precut=(1.08, 1.0, TOP - depth + R), material=mat)
         peaks.append(np.abs(_traverse(g, depth, 3e-3, 5.0)[1500:, 0]).max())
     assert peaks[1] < 0.8 * peaks[0]
-    assert peaks[1] < 2 * 60.0 * (1 + MaterialParams().kr)  # at most ~2 teeth engaged at once
+    tool = ToolParams()
+    in_cut = math.ceil(tool.n_teeth * math.acos(1.0 - depth / R) / (2 * math.pi)) + 2  # picks in the cut arc
+    assert peaks[1] < in_cut * 60.0 * (1 + MaterialParams().kr)
+
+
+def _periodic_share(material, tool, seconds=20.0):
+    """Share of the 1–15 Hz energy of f_x (100 Hz samples, steady traverse) within ±0.1 Hz of the drum's
+    revolution harmonics (everything a constant-speed drum repeats each turn)."""
+    depth = 0.013
+    g = _model(precut=(1.08, 1.0, TOP - depth + R), material=material, tool=tool)
+    fx = _traverse(g, depth, 1.5e-3, seconds)[3000::10, 0]
+    fx = fx - fx.mean()
+    f = np.fft.rfftfreq(fx.size, 0.01)
+    p = np.abs(np.fft.rfft(fx * np.hanning(fx.size))) ** 2
+    band = (f >= 1.0) & (f <= 15.0)
+    f_rev = tool.rpm / 60.0
+    near = np.abs(f / f_rev - np.round(f / f_rev)) * f_rev <= 0.1
+    return p[band & near].sum() / p[band].sum()
+
+
+def test_many_picks_with_brittle_fracture_make_the_cutting_force_broadband():
+    steady = {"speed_cov": 0.0, "slip": 0.0}  # constant drum speed: any periodic part stays on the harmonics
+    few = _periodic_share(MaterialParams(chip_rate=0.0, pass_cov=0.05, frag_cov=0.0, miss_prob=0.0, fine_cov=0.0),
+                          ToolParams(n_teeth=4, lacing=4.0, **steady))
+    many = _periodic_share(MaterialParams(), ToolParams(**steady))
+    assert few > 0.6  # a few uniform teeth: a periodic tooth-pass pulse train
+    assert many < 0.35 and many < 0.5 * few  # many picks + random chip fracture: mostly a random (shot-noise) force
+
+
+def test_picks_wind_helically_across_the_drum_width():
+    g = _model(tool=ToolParams(n_teeth=24, lacing=4.0))
+    half = 0.5 * ToolParams().width
+    assert np.all(np.abs(g.tooth_y) <= 1.05 * half) and np.ptp(g.tooth_y) > 1.5 * half
+    assert np.ptp(g.tooth_radius) <= 2 * ToolParams().runout + 1e-12
+    # the fragment size factor is log-normal of mean ~1 with the configured spread
+    h = _traverse(_model(precut=(1.08, 1.0, TOP - 0.013 + R)), 0.013, 1.5e-3, 1.0)
+    assert np.abs(h[500:, 0]).max() > 1.0

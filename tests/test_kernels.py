@@ -42,7 +42,9 @@ class _ReferenceGrinding:
         self.x0, self.dx, self.nx, self.omega, self.n_teeth = g.x0, g.dx, g.nx, g.omega, g.n_teeth
         self.height = g.height.tolist()
         self.strength = g.strength.tolist()
-        self.rand = _BufferedRandom(g._rbuf.tolist())
+        twin = random.Random()
+        twin.setstate(g.rand.getstate())  # the model refills its buffer from the same stream
+        self.rand = _BufferedRandom(g._rbuf.tolist() + [twin.random() for _ in range(40000)])
         self.angle = g.angle
         for name in ("tooth_offset", "tooth_radius", "tooth_y", "tooth_lean", "gain", "chip_smooth"):
             setattr(self, name, getattr(g, name).tolist())
@@ -96,6 +98,9 @@ class _ReferenceGrinding:
         kr = mat.kr
         ka = mat.ka
         fcap = mat.fracture_force
+        lace = self.n_teeth / tool.lacing  # per-pick chip / slot-mean chip (kerf b * lacing / n)
+        frag_sigma = math.sqrt(math.log(1.0 + mat.frag_cov**2))
+        frag_mu = -0.5 * frag_sigma * frag_sigma
         fx = fy = fz = mx = my = mz = 0.0
         inv_dx = 1.0 / dx
         for k in range(self.n_teeth):
@@ -109,6 +114,7 @@ class _ReferenceGrinding:
                 if rnd.random() < mat.miss_prob:
                     g_pass *= mat.miss_gain
                 self.gain[k] = g_pass
+                self.chip_steps[k] = 0  # a fresh chip at the start of the pass
                 a0 = -HALF_PI
             if a1 > HALF_PI:
                 a1 = HALF_PI
@@ -142,16 +148,19 @@ class _ReferenceGrinding:
                 cs += 0.3 * (chip - cs)
                 self.chip_smooth[k] = cs
                 self.removed_volume += area * b
-                if self.chip_steps[k] <= 0 and rnd.random() < mat.chip_rate:
+                if self.chip_steps[k] <= 0:  # the chip fragment broke off: a new one of random life and size
                     lo, hi = mat.chip_duration_s
                     self.chip_steps[k] = max(1, int(rnd.uniform(lo, hi) / h))
-                    self.chip_factor[k] = rnd.uniform(*mat.chip_amp)
+                    frag = rnd.lognormvariate(frag_mu, frag_sigma)
+                    if rnd.random() < mat.chip_rate:  # brittle breakout of a large chunk
+                        frag *= rnd.uniform(*mat.chip_amp)
+                    self.chip_factor[k] = frag
                 ce = cs if cs > 2e-6 else 2e-6
-                ft = s_eff * b * (kc * chip * (ce * 1e3) ** (-mc) + kte)
+                ft = s_eff * b * (kc * chip * (ce * lace * 1e3) ** (-mc) + kte / lace)
             elif self.engaged_recent[k] > 0:
                 self.engaged_recent[k] -= 1
                 s_eff = self.strength_at(cx)
-                ft = s_eff * b * kte
+                ft = s_eff * b * kte / lace
             else:
                 continue
             if self.chip_steps[k] > 0:
