@@ -126,7 +126,9 @@ class Episode:
     @property
     def name(self) -> str:
         """Episode name (``metadata["name"]`` if present, else session and seed)."""
-        return str(self.metadata.get("name", f"{self.metadata.get('session', 'episode')}_{self.metadata.get('seed', 0)}"))
+        return str(
+            self.metadata.get("name", f"{self.metadata.get('session', 'episode')}_{self.metadata.get('seed', 0)}")
+        )
 
     def validate(self, source: str | os.PathLike[str] | None = None) -> Episode:
         """Check dtypes, shapes, finiteness, monotonic time and required metadata; return ``self``.
@@ -164,7 +166,9 @@ class Episode:
         if not np.all(steps > 0):
             k = int(np.argmax(steps <= 0))
             raise EpisodeFormatError(
-                source, "t", f"time stamps must be strictly increasing; t[{k + 1}]={self.t[k + 1]!r} <= t[{k}]={self.t[k]!r}"
+                source,
+                "t",
+                f"time stamps must be strictly increasing; t[{k + 1}]={self.t[k + 1]!r} <= t[{k}]={self.t[k]!r}",
             )
         if not isinstance(self.metadata, Mapping):
             raise EpisodeFormatError(source, "metadata", f"expected a dict, got {type(self.metadata).__name__}")
@@ -180,7 +184,9 @@ class Episode:
             raise EpisodeFormatError(source, "metadata.sampling_rate_hz", f"must be a positive number, got {rate!r}")
         window = self.metadata["static_window_s"]
         if len(window) != 2 or not all(isinstance(w, (int, float)) for w in window) or not window[0] < window[1]:
-            raise EpisodeFormatError(source, "metadata.static_window_s", f"expected [t1, t2] with t1 < t2, got {window!r}")
+            raise EpisodeFormatError(
+                source, "metadata.static_window_s", f"expected [t1, t2] with t1 < t2, got {window!r}"
+            )
         try:
             json.dumps(self.metadata)
         except (TypeError, ValueError) as exc:
@@ -190,7 +196,9 @@ class Episode:
             if not isinstance(value, np.ndarray):
                 raise EpisodeFormatError(source, label, f"expected a numpy array, got {type(value).__name__}")
             if value.ndim < 1 or value.shape[0] != n_samples:
-                raise EpisodeFormatError(source, label, f"expected first dimension {n_samples}, got shape {value.shape}")
+                raise EpisodeFormatError(
+                    source, label, f"expected first dimension {n_samples}, got shape {value.shape}"
+                )
             if value.dtype.kind not in "fiub":
                 raise EpisodeFormatError(source, label, f"expected a numeric or bool dtype, got {value.dtype}")
             if value.dtype.kind == "f":
@@ -276,7 +284,9 @@ def _parse_metadata(path: Any, header: Mapping[str, str] | None) -> dict[str, An
     except ValueError:
         raise EpisodeFormatError(path, "format_version", f"not an integer: {header.get('format_version')!r}") from None
     if version > FORMAT_VERSION:
-        raise EpisodeFormatError(path, "format_version", f"file format {version} is newer than supported ({FORMAT_VERSION})")
+        raise EpisodeFormatError(
+            path, "format_version", f"file format {version} is newer than supported ({FORMAT_VERSION})"
+        )
     try:
         metadata = json.loads(header[_HEADER_KEY])
     except json.JSONDecodeError as exc:
@@ -332,10 +342,17 @@ def manifest_entry(episode: Episode, filename: str) -> dict[str, Any]:
     }
 
 
-def write_manifest(directory: str | os.PathLike[str], entries: list[dict[str, Any]], info: dict[str, Any] | None = None) -> Path:
+def write_manifest(
+    directory: str | os.PathLike[str], entries: list[dict[str, Any]], info: dict[str, Any] | None = None
+) -> Path:
     """Atomically write ``manifest.json`` listing ``entries`` (see :func:`manifest_entry`) in ``directory``."""
     directory = Path(directory)
-    document = {"format_version": FORMAT_VERSION, "writer_version": __version__, "info": info or {}, "episodes": entries}
+    document = {
+        "format_version": FORMAT_VERSION,
+        "writer_version": __version__,
+        "info": info or {},
+        "episodes": entries,
+    }
     path = directory / MANIFEST_NAME
     _atomic_write_bytes(path, (json.dumps(document, indent=2, sort_keys=False) + "\n").encode("utf-8"))
     return path
@@ -366,7 +383,13 @@ class EpisodeDataset:
     duration_s) and ``ds.select(sessions=...)``. Memory is proportional to the episodes actually read.
     """
 
-    def __init__(self, directory: str | os.PathLike[str], entries: list[dict[str, Any]], info: dict[str, Any], cache_size: int = 4):
+    def __init__(
+        self,
+        directory: str | os.PathLike[str],
+        entries: list[dict[str, Any]],
+        info: dict[str, Any],
+        cache_size: int = 4,
+    ):
         self.directory = Path(directory)
         self.manifest = entries
         self.info = info
@@ -387,7 +410,9 @@ class EpisodeDataset:
         episode = load_episode(self.directory / entry["file"])
         if episode.n_samples != entry["n_samples"]:
             raise EpisodeFormatError(
-                self.directory / entry["file"], "n_samples", f"manifest says {entry['n_samples']}, file has {episode.n_samples}"
+                self.directory / entry["file"],
+                "n_samples",
+                f"manifest says {entry['n_samples']}, file has {episode.n_samples}",
             )
         self._cache[index] = episode
         if len(self._cache) > self._cache_size:
@@ -441,7 +466,9 @@ def load_dataset(directory: str | os.PathLike[str], cache_size: int = 4) -> Epis
                 if not isinstance(entry, dict) or key not in entry:
                     raise EpisodeFormatError(manifest_path, f"episodes[{i}].{key}", "required manifest key is missing")
             if not (directory / entry["file"]).is_file():
-                raise EpisodeFormatError(manifest_path, f"episodes[{i}].file", f"listed file {entry['file']!r} does not exist")
+                raise EpisodeFormatError(
+                    manifest_path, f"episodes[{i}].file", f"listed file {entry['file']!r} does not exist"
+                )
         return EpisodeDataset(directory, entries, document.get("info", {}), cache_size)
     files = sorted(directory.glob(f"*{EPISODE_SUFFIX}"))
     if not files:

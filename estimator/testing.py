@@ -34,7 +34,9 @@ def synthetic_episode(
         q[:, j] = q0[j] + amp * np.sin(2 * np.pi * freq * t + rng.uniform(0, np.pi))
     contact = (t > 0.2 * t[-1]).astype(np.float64)
     scale = 3.0 if session == "stiff" else 1.0
-    trend = scale * 80.0 * contact[:, None] * (1 + 0.3 * np.sin(2 * np.pi * 0.15 * t)[:, None]) * rng.uniform(0.5, 1.5, 6)
+    trend = (
+        scale * 80.0 * contact[:, None] * (1 + 0.3 * np.sin(2 * np.pi * 0.15 * t)[:, None]) * rng.uniform(0.5, 1.5, 6)
+    )
     vib = np.zeros((n_samples, 6))
     for k in range(6):
         for f in (2.5, 6.7, 11.0):
