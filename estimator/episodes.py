@@ -407,7 +407,7 @@ class EpisodeDataset:
             self._cache.move_to_end(index)
             return self._cache[index]
         entry = self.manifest[index]
-        episode = load_episode(self.directory / entry["file"])
+        episode = self._load_entry(entry)
         if episode.n_samples != entry["n_samples"]:
             raise EpisodeFormatError(
                 self.directory / entry["file"],
@@ -418,6 +418,10 @@ class EpisodeDataset:
         if len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)
         return episode
+
+    def _load_entry(self, entry: dict[str, Any]) -> Episode:
+        """Read the episode a manifest row describes (subclasses for other on-disk layouts override this)."""
+        return load_episode(self.directory / entry["file"])
 
     def __iter__(self) -> Iterator[Episode]:
         for i in range(len(self)):
@@ -440,7 +444,7 @@ class EpisodeDataset:
         return self.directory / self.manifest[index]["file"]
 
     def __repr__(self) -> str:
-        return f"EpisodeDataset({str(self.directory)!r}, {len(self)} episodes)"
+        return f"{type(self).__name__}({str(self.directory)!r}, {len(self)} episodes)"
 
 
 def load_dataset(directory: str | os.PathLike[str], cache_size: int = 4) -> EpisodeDataset:

@@ -133,7 +133,7 @@ class StreamingEstimator:
 
         The next valid sample of a reset stream defines its q0; ``u_offset`` replaces its actuation offset.
         """
-        mask = self.features._stream_mask(stream_ids)
+        mask = self.features.stream_mask(stream_ids)
         self.features.reset(mask, u_offset=u_offset)
         self._count[mask] = 0
         self._started[mask] = False

@@ -499,7 +499,8 @@ class CausalInputFilter:
         """(B, n) actuation offsets subtracted from ``u``."""
         return self._u_offset.copy()
 
-    def _stream_mask(self, streams: Any) -> np.ndarray:
+    def stream_mask(self, streams: Any) -> np.ndarray:
+        """(B,) bool mask of the streams named by ``streams`` (None = all; an int, indices, or a bool mask)."""
         mask = np.zeros(self.n_streams, dtype=bool)
         if streams is None:
             mask[:] = True
@@ -517,7 +518,7 @@ class CausalInputFilter:
 
     def set_u_offset(self, u_offset: np.ndarray, streams: Any = None) -> None:
         """Set the actuation offset (n,) or (B_sel, n) for the selected streams (default all)."""
-        mask = self._stream_mask(streams)
+        mask = self.stream_mask(streams)
         off = np.asarray(u_offset, dtype=np.float64)
         if off.shape not in ((self.n_joints,), (int(mask.sum()), self.n_joints)):
             raise ValueError(
@@ -534,7 +535,7 @@ class CausalInputFilter:
         The next sample of a reset stream defines its ``q0`` and starts the filters from zero state. When
         ``u_offset`` is given it replaces the offset of those streams (otherwise the offset is kept).
         """
-        mask = self._stream_mask(streams)
+        mask = self.stream_mask(streams)
         self._zi[:, mask] = 0.0
         self._history[mask] = 0.0
         self._q0[mask] = 0.0

@@ -26,14 +26,14 @@ and ``static_window_s`` follows the authors' rule (§4.2), clipped to the episod
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from estimator._version import __version__
-from estimator.episodes import Episode, EpisodeFormatError
+from estimator.episodes import Episode, EpisodeDataset, EpisodeFormatError
 
 __all__ = [
     "AUTHORS_FOLDERS",
@@ -192,54 +192,30 @@ def write_authors_episode(root: str | os.PathLike[str], name: str, arrays: Mappi
     return written
 
 
-class AuthorsDataset:
+class AuthorsDataset(EpisodeDataset):
     """The episodes of an authors' layout root, loaded lazily; the same interface as ``EpisodeDataset``.
 
     ``len(ds)``, ``ds[i]`` -> :class:`Episode`, iteration, ``ds.names``, ``ds.index_of(name)`` and
     ``ds.manifest`` (one dict per episode with ``name``, ``session``, ``n_samples``, ``file``).
     """
 
-    def __init__(self, root: str | os.PathLike[str], sampling_rate_hz: float = 100.0):
-        self.directory = Path(root)
+    def __init__(self, root: str | os.PathLike[str], sampling_rate_hz: float = 100.0, cache_size: int = 4):
+        directory = Path(root)
         self.sampling_rate_hz = float(sampling_rate_hz)
-        names = list_authors_episodes(self.directory)
-        self.manifest: list[dict[str, Any]] = []
-        for name in names:
-            path = self.directory / AUTHORS_FOLDERS["dq"] / f"{name}.npy"
+        entries: list[dict[str, Any]] = []
+        for name in list_authors_episodes(directory):
+            path = directory / AUTHORS_FOLDERS["dq"] / f"{name}.npy"
             shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
-            self.manifest.append(
+            entries.append(
                 {
-                    "file": str(path.relative_to(self.directory)),
+                    "file": str(path.relative_to(directory)),
                     "name": name,
                     "session": _session_from_name(name),
                     "n_samples": int(shape[0]) if len(shape) else 0,
                     "duration_s": round(max(int(shape[0]) - 1, 0) / self.sampling_rate_hz, 6) if len(shape) else 0.0,
                 }
             )
+        super().__init__(directory, entries, {"layout": "fdn-authors-npy"}, cache_size=cache_size)
 
-    @property
-    def names(self) -> list[str]:
-        """Episode names in sorted order."""
-        return [e["name"] for e in self.manifest]
-
-    def index_of(self, name: str) -> int:
-        """Index of the episode called ``name``."""
-        try:
-            return self.names.index(name)
-        except ValueError:
-            raise KeyError(f"{self.directory}: no episode named {name!r}; have {self.names}") from None
-
-    def __len__(self) -> int:
-        return len(self.manifest)
-
-    def __getitem__(self, index: int) -> Episode:
-        if not -len(self) <= index < len(self):
-            raise IndexError(f"{self.directory}: episode index {index} out of range for {len(self)} episodes")
-        return load_authors_episode(self.directory, self.manifest[index]["name"], self.sampling_rate_hz)
-
-    def __iter__(self) -> Iterator[Episode]:
-        for i in range(len(self)):
-            yield self[i]
-
-    def __repr__(self) -> str:
-        return f"AuthorsDataset({str(self.directory)!r}, {len(self)} episodes)"
+    def _load_entry(self, entry: dict[str, Any]) -> Episode:
+        return load_authors_episode(self.directory, entry["name"], self.sampling_rate_hz)
