@@ -115,6 +115,23 @@ def _simulate_and_save(episode_fn: EpisodeFn | None, spec: EpisodeSpec, director
     return entry
 
 
+#: modules whose source determines the simulated data (their hash identifies the simulator build)
+SIMULATOR_MODULES = (
+    "arm_model", "dataset", "grinding", "hydraulics", "kernels", "operator", "sensors", "sessions", "sim",
+)
+
+
+def simulator_fingerprint() -> str:
+    """SHA-256 (first 16 hex digits) of the simulator's source files: changes whenever the physics code does."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for name in SIMULATOR_MODULES:
+        digest.update((here / f"{name}.py").read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def _versions() -> dict[str, str]:
     from importlib import metadata
 
@@ -206,6 +223,7 @@ def generate_dataset(
         "workers": workers,
         "wall_s": round(wall_s, 3),
         "versions": _versions(),
+        "simulator_fingerprint": simulator_fingerprint(),
         **(info or {}),
     }
     write_manifest(directory, ordered, manifest_info)

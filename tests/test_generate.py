@@ -135,3 +135,25 @@ def test_default_episode_function_is_the_simulator(tmp_path):
     assert ep.metadata["session"] == "stiff" and ep.metadata["seed"] == specs[1].seed
     assert ep.n_samples == 50 and "wrench_true_base" in ep.extras
     assert result.summary["totals"]["n_samples"] == 100
+
+
+def test_simulator_fingerprint_is_stable_and_recorded(tmp_path):
+    """The demo reuses a dataset only if it came from the same simulator build; the manifest records that build."""
+    import json
+
+    from fdn_env.generate import EpisodeSpec, generate_dataset, simulator_fingerprint
+
+    first = simulator_fingerprint()
+    assert first == simulator_fingerprint() and len(first) == 16
+    generate_dataset(
+        tmp_path, [EpisodeSpec("soft-1", "soft", 1, None)], workers=1, episode_fn=_fingerprint_fake, progress=False,
+        summary=False,
+    )
+    info = json.loads((tmp_path / "manifest.json").read_text())["info"]
+    assert info["simulator_fingerprint"] == first
+
+
+def _fingerprint_fake(seed, session, seconds):
+    from estimator.testing import synthetic_episode
+
+    return synthetic_episode(n_samples=300, seed=seed, session=session, name=f"{session}-1")

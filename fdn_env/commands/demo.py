@@ -35,8 +35,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def _existing_dataset_matches(directory: Path, specs: list) -> bool:
-    """True when ``directory`` holds a complete dataset generated from exactly ``specs``."""
+    """True when ``directory`` holds a complete dataset generated from exactly ``specs`` by this simulator build."""
     from dataclasses import asdict
+
+    from fdn_env.generate import simulator_fingerprint
 
     manifest = directory / "manifest.json"
     if not manifest.is_file():
@@ -45,7 +47,9 @@ def _existing_dataset_matches(directory: Path, specs: list) -> bool:
         document = json.loads(manifest.read_text(encoding="utf-8"))
     except json.JSONDecodeError:
         return False
-    return document.get("info", {}).get("specs") == [asdict(s) for s in specs] and all(
+    info = document.get("info", {})
+    same_build = info.get("simulator_fingerprint") == simulator_fingerprint()
+    return same_build and info.get("specs") == [asdict(s) for s in specs] and all(
         (directory / e["file"]).is_file() for e in document.get("episodes", [])
     )
 
