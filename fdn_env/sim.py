@@ -173,18 +173,11 @@ class GrindingSimulator:
         self._last: SimStep | None = None
         self._diverged = False
         self.t = 0.0
-        # compiled tick: mj_step through its C entry point (0: fall back to a Python loop around mujoco.mj_step)
-        self._mj_fn = _k.mj_step_address()
-        self._m_addr = int(m._address)
-        self._d_addr = int(self.data._address)
         self._ids = np.array([self._gid, self._drum_sid, self._ft_sid], dtype=np.int64)
         self._ss = np.zeros(_k.SS_N)
         self._ss[_k.SS_H] = cfg.physics_dt
         self._ss[_k.SS_MAX_QVEL] = cfg.max_joint_speed
         self._out = np.zeros(_k.OUT_N)
-        d = self.data  # persistent views of the MuJoCo buffers the tick kernel reads and writes
-        self._mj_views = (d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.site_xpos, d.xipos, d.sensordata,
-                          d.actuator_force, m.dof_frictionloss)
         self._filtered = np.zeros(_N_CH)
         # valve mapping parameters and state (joint reference, valve gain, dead-band compensation), packed
         vm = self._vm = np.zeros(_k.VM_N)
@@ -195,11 +188,50 @@ class GrindingSimulator:
         vm[_k.VM_POS_GAIN] = cfg.position_gain
         vm[_k.VM_VEL_GAIN] = cfg.velocity_gain
         vm[_k.VM_DT] = self.dt
+        self._ik_active = False
+        self._ik_flag = False
+        self._bind_native()
+
+    # ------------------------------------------------------------------ native bindings, pickling
+    #: attributes that point into memory another object owns (MuJoCo's buffers, the packed ``_vm``): made by
+    #: :meth:`_bind_native`, never pickled or deep-copied (a copy would point at the original's memory or turn a
+    #: view into an unrelated copy)
+    _NATIVE_ATTRS = ("_mj_fn", "_m_addr", "_d_addr", "_mj_views", "_qref", "_valve_gain", "_db_comp")
+
+    def _bind_native(self) -> None:
+        """(Re)create every raw address and persistent view, from ``model``, ``data`` and ``_vm``.
+
+        Called at the end of ``__init__`` and by ``__setstate__`` (unpickling, ``copy.deepcopy``), so a copied
+        simulator drives its own MuJoCo buffers and its own packed valve-mapping state.
+        """
+        m, d, vm = self.model, self.data, self._vm
+        # compiled tick: mj_step through its C entry point (0: fall back to a Python loop around mujoco.mj_step)
+        self._mj_fn = _k.mj_step_address()
+        self._m_addr = int(m._address)
+        self._d_addr = int(d._address)
+        # persistent views of the MuJoCo buffers the tick kernel reads and writes
+        self._mj_views = (d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.site_xpos, d.xipos, d.sensordata,
+                          d.actuator_force, m.dof_frictionloss)
+        # valve-mapping state inside the packed parameters (joint reference, valve gain, dead-band compensation)
         self._qref = vm[_k.VM_QREF:_k.VM_QREF + 3]
         self._valve_gain = vm[_k.VM_GAIN:_k.VM_GAIN + 3]
         self._db_comp = vm[_k.VM_DB:_k.VM_DB + 3]
-        self._ik_active = False
-        self._ik_flag = False
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Picklable state: everything but the native bindings (MuJoCo model and data pickle themselves)."""
+        state = self.__dict__.copy()
+        for name in self._NATIVE_ATTRS:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore from :meth:`__getstate__`; the data is re-tied to this copy's model, then the bindings rebuilt."""
+        self.__dict__.update(state)
+        # an unpickled MjData carries its own copy of the model: move its full state onto data of ``self.model``
+        data = mujoco.MjData(self.model)
+        mujoco.mj_copyData(data, self.model, self.data)
+        self.data = data
+        self._bind_native()
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int, session: str = "soft", params: dict[str, Any] | None = None) -> SimStep:

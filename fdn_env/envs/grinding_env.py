@@ -325,3 +325,10 @@ class GrindingEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    # ------------------------------------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        """Picklable state (``pickle``, ``copy.deepcopy``): the renderer (a GL context) is dropped, made on demand."""
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state

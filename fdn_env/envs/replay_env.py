@@ -304,3 +304,10 @@ class ReplayEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    # ------------------------------------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        """Picklable state (``pickle``, ``copy.deepcopy``): the renderer and its arm model are dropped (made on use)."""
+        state = self.__dict__.copy()
+        state.update(_renderer=None, _render_model=None, _render_data=None)
+        return state
