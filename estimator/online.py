@@ -30,7 +30,11 @@ __all__ = ["OnlineEstimate", "StreamingEstimator"]
 
 @dataclass
 class OnlineEstimate:
-    """Result of one :meth:`StreamingEstimator.update` (S = number of streams; squeezed for one unbatched stream).
+    """Result of one :meth:`StreamingEstimator.update` (S = number of streams).
+
+    For one unbatched stream (``n_streams=1`` and ``q`` given as (n,)) every field is squeezed consistently:
+    ``mean``/``std`` (6,) and the flags 0-d bool arrays (``bool(r.warm)``); otherwise mean/std are (S, 6) and the
+    flags (S,).
 
     Attributes:
         mean: (S, 6) wrench estimate for t + horizon_s, N / Nm (base frame).
@@ -208,7 +212,61 @@ class StreamingEstimator:
         out_std = np.where(use[:, None], self._fc_std[rows, h], self._fallback_std)
         out_std = np.where(degraded[:, None], out_std * self.invalid_std_factor, out_std)
         result = OnlineEstimate(out_mean, out_std, warm.copy(), valid, degraded, need, self.t_delay_s)
+        self._last_use = use
+        self._last_degraded = degraded
         if single:
-            result = OnlineEstimate(out_mean[0], out_std[0], warm[0:1].copy(), valid[0:1], degraded[0:1], need[0:1],
-                                    self.t_delay_s)
+            result = OnlineEstimate(out_mean[0], out_std[0], np.array(warm[0]), np.array(valid[0]),
+                                    np.array(degraded[0]), np.array(need[0]), self.t_delay_s)
         return result
+
+    def horizon_estimate(self, horizons_s) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and std at several horizons from the state of the last :meth:`update` (same fallbacks and flags).
+
+        Args:
+            horizons_s: H horizons in s, each within 1..T samples; with ``refresh_period`` k each must satisfy
+                ``h/dt + k - 1 <= T`` (checked).
+
+        Returns:
+            ``(mean, std)``, each (S, H, 6) float64, N / Nm: the forecast for ``t + horizons_s[h]`` (``t`` = the
+            last sample), or the constant predictor for streams without a usable forecast; std inflated by
+            ``invalid_std_factor`` for degraded streams.
+        """
+        steps = np.array([self.forecaster.horizon_index(h) for h in np.atleast_1d(horizons_s)], dtype=np.int64)
+        if steps.size and steps.max() + self.refresh_period > self.pred_len:
+            raise ValueError(f"StreamingEstimator.horizon_estimate: horizon {int(steps.max()) + 1} samples + "
+                             f"refresh_period {self.refresh_period} - 1 exceeds the horizon T={self.pred_len}")
+        use = getattr(self, "_last_use", np.zeros(self.n_streams, dtype=bool))
+        degraded = getattr(self, "_last_degraded", np.zeros(self.n_streams, dtype=bool))
+        h = np.minimum(steps[None, :] + self._age[:, None], self.pred_len - 1)  # (S, H)
+        rows = np.arange(self.n_streams)[:, None]
+        mean = np.where(use[:, None, None], self._fc_mean[rows, h], self._fallback_mean)
+        std = np.where(use[:, None, None], self._fc_std[rows, h], self._fallback_std)
+        std = np.where(degraded[:, None, None], std * self.invalid_std_factor, std)
+        return mean, std
+
+    def rebase_u_offset(self, u_offset: np.ndarray, stream_ids=None) -> None:
+        """Replace the actuation offset of the selected streams as if it had been used since their reset.
+
+        The input filter state and the stored feature history are corrected exactly (see
+        :meth:`estimator.signal.CausalInputFilter.rebase_u_offset`) and those streams' next :meth:`update`
+        computes a fresh forecast, so an offset estimated from the first seconds of a stream (its static phase)
+        gives the features and forecasts that the offline pipeline computes with that offset.
+
+        Args:
+            u_offset: (n,) or (S_sel, n) new offset (Pa).
+            stream_ids: indices or (S,) bool mask; None = all.
+        """
+        mask = self.features.stream_mask(stream_ids)
+        delta = self.features.rebase_u_offset(u_offset, mask)
+        idx = np.flatnonzero(mask & (self._count > 0))
+        if idx.size:
+            L, n = self.seq_len, self.n_joints
+            # sample index (since the reset) stored at each ring position; negative = not written since the reset
+            back = (self._pos - 1 - np.arange(L)) % L  # position of the j-th newest row
+            k = self._count[idx, None] - 1 - np.arange(L)[None, :]  # (S_sel, L)
+            step = self.features.u_step_response(int(k.max()) + 1)
+            corr = np.where(k >= 0, step[np.maximum(k, 0)], 0.0)  # (S_sel, L)
+            rows = self._history[idx]  # (S_sel, L, 5n) copy
+            rows[:, back, 3 * n:4 * n] -= corr[:, :, None] * delta[idx][:, None, :]
+            self._history[idx] = rows
+        self._has_forecast[mask] = False

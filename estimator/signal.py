@@ -413,6 +413,28 @@ def causal_savgol_derivatives(
     return out[0], out[1]
 
 
+_STEP_CACHE: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+_STEP_SAMPLES = 2048
+
+
+def _step_states(sos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-state unit-step response of ``sos``: outputs (M,) and states after each sample (M, n_sections, 2).
+
+    M = 2048 samples, computed once per filter; by then the response of a stable low-pass has settled to machine
+    precision, so callers use the last entry for later samples.
+    """
+    key = sos.tobytes()
+    if key not in _STEP_CACHE:
+        ys, zs = np.empty(_STEP_SAMPLES), np.empty((_STEP_SAMPLES, sos.shape[0], 2))
+        z = np.zeros((sos.shape[0], 2))
+        one = np.ones(1)
+        for k in range(_STEP_SAMPLES):
+            y, z = scipy.signal.sosfilt(sos, one, zi=z)
+            ys[k], zs[k] = y[0], z
+        _STEP_CACHE[key] = (ys, zs)
+    return _STEP_CACHE[key]
+
+
 class CausalInputFilter:
     """Stateful, batched, strictly causal computation of the model input features ``[Δq, q̇, q̈, u, q0]``.
 
@@ -543,6 +565,43 @@ class CausalInputFilter:
         self._n_seen[mask] = 0
         if u_offset is not None:
             self.set_u_offset(u_offset, mask)
+
+    def u_step_response(self, n_samples: int) -> np.ndarray:
+        """(n_samples,) zero-state response of the input Butterworth to a unit step (sample 0 = first sample).
+
+        ``filter(u − c) = filter(u) − c · u_step_response`` for a filter started from zero state at a reset, which
+        is how :meth:`rebase_u_offset` and :meth:`estimator.online.StreamingEstimator.rebase_u_offset` correct
+        features computed with a provisional offset.
+        """
+        ys, _ = _step_states(self.sos)
+        return ys[np.minimum(np.arange(int(n_samples)), ys.shape[0] - 1)]
+
+    def rebase_u_offset(self, u_offset: np.ndarray, streams: Any = None) -> np.ndarray:
+        """Replace the offset of the selected streams *as if it had been used since their last reset*.
+
+        The filter state is corrected exactly (linearity and the zero initial state at the reset); features
+        already returned are not touched: the caller corrects a stored ``u`` feature of sample ``k`` (0 = first
+        sample after the reset) by ``-delta · u_step_response(k + 1)[k]``.
+
+        Args:
+            u_offset: (n,) or (B_sel, n) new offset for the selected streams.
+            streams: indices or (B,) bool mask; None = all.
+
+        Returns:
+            (B, n) ``delta = new − old`` offset (zero rows for unselected streams).
+        """
+        mask = self.stream_mask(streams)
+        old = self._u_offset.copy()
+        self.set_u_offset(u_offset, mask)
+        delta = np.where(mask[:, None], self._u_offset - old, 0.0)
+        seen = mask & (self._n_seen > 0)
+        if seen.any():
+            idx = np.flatnonzero(seen)
+            _, states = _step_states(self.sos)
+            z = states[np.minimum(self._n_seen[idx] - 1, states.shape[0] - 1)]  # (B_sel, n_sections, 2) after n_seen
+            n = self.n_joints
+            self._zi[:, idx, :, n:] -= z.transpose(1, 0, 2)[..., None] * delta[idx][None, :, None, :]
+        return delta
 
     def update(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Consume the next block of raw samples of every stream and return their features.

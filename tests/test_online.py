@@ -43,7 +43,7 @@ def test_replayed_episode_matches_offline_features_and_forecasts(setup) -> None:
         feats.append(est.history()[0, -1].copy())
         means.append(r.mean)
         stds.append(r.std)
-        warm.append(bool(r.warm[0]))
+        warm.append(bool(r.warm))
     np.testing.assert_allclose(np.array(feats), off.x, rtol=1e-5, atol=1e-5)  # same code path: in fact bit-equal
     offline = fc.forecast(_offline_windows(off.x))
     std_o = fc.norm_stats.std_o
@@ -79,7 +79,7 @@ def test_refresh_period_indexes_into_the_last_forecast(setup) -> None:
     est = StreamingEstimator(fc, t_delay_s=d / 100, refresh_period=k, u_offset=off.u_offset)
     res = [est.update(ep.q[i], ep.u[i]) for i in range(N)]
     offline = fc.forecast(_offline_windows(off.x)).mean  # window w ends at sample w + 99
-    refreshed = [i for i in range(N) if res[i].refreshed[0]]
+    refreshed = [i for i in range(N) if res[i].refreshed]
     assert refreshed[:3] == [99, 104, 109] and est.n_forecasts == len(refreshed)
     for i in range(99, N):
         made = max(j for j in refreshed if j <= i)
@@ -122,10 +122,10 @@ def test_nan_and_missing_samples_are_held_flagged_and_never_nan(setup) -> None:
         if i < 150:
             np.testing.assert_array_equal(r.mean, c.mean)
         if i in bad or i in missing:
-            assert not r.valid[0] and r.degraded[0]
+            assert not r.valid and r.degraded
         if 200 <= i < 299:  # history holds held samples -> inflated std
-            assert r.degraded[0]
-    assert not r.degraded[0] and r.valid[0]
+            assert r.degraded
+    assert not r.degraded and r.valid
     # the invalid samples were replaced by the last valid ones: features equal an offline run on held inputs
     q_h, u_h = ep.q.copy(), ep.u.copy()
     for i in sorted(bad | missing):
@@ -138,9 +138,41 @@ def test_invalid_before_first_sample_stays_cold(setup) -> None:
     episodes, _, fc = setup
     est = StreamingEstimator(fc)
     r = est.update(np.full(6, np.nan), np.zeros(6))
-    assert not r.warm[0] and not r.valid[0]
+    assert not r.warm and not r.valid
     assert np.isfinite(r.mean).all()
     est.update(episodes[0].q[0], episodes[0].u[0])
     np.testing.assert_array_equal(est.features.q0[0], episodes[0].q[0])  # q0 from the first VALID sample
     with pytest.raises(ValueError, match=r"\(1, 6\)"):
         est.update(np.zeros(5), np.zeros(5))
+
+
+def test_single_stream_fields_are_squeezed_consistently(setup) -> None:
+    episodes, prepared, fc = setup
+    ep = episodes[0]
+    one = StreamingEstimator(fc, u_offset=prepared[0].u_offset)
+    r = one.update(ep.q[0], ep.u[0])
+    assert r.mean.shape == (6,) and r.std.shape == (6,)
+    for flag in (r.warm, r.valid, r.degraded, r.refreshed):
+        assert isinstance(flag, np.ndarray) and flag.shape == () and flag.dtype == bool
+    batched = StreamingEstimator(fc, u_offset=prepared[0].u_offset).update(ep.q[:1], ep.u[:1])
+    assert batched.mean.shape == (1, 6) and batched.warm.shape == (1,) and batched.valid.shape == (1,)
+
+
+def test_rebased_u_offset_reproduces_the_offline_features_and_forecasts(setup) -> None:
+    episodes, prepared, fc = setup
+    ep, off = episodes[0], prepared[0]
+    ref = StreamingEstimator(fc, n_streams=2, t_delay_s=0.1, u_offset=off.u_offset)
+    est = StreamingEstimator(fc, n_streams=2, t_delay_s=0.1)  # offset 0, learnt later
+    q2, u2 = np.stack([ep.q, ep.q], axis=1), np.stack([ep.u, ep.u], axis=1)
+    for i in range(150):
+        ref.update(q2[i], u2[i])
+        est.update(q2[i], u2[i])
+    est.rebase_u_offset(off.u_offset, [1])
+    for i in range(150, 200):
+        a, b = ref.update(q2[i], u2[i]), est.update(q2[i], u2[i])
+    np.testing.assert_allclose(est.history()[1], ref.history()[1], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(b.mean[1], a.mean[1], rtol=1e-5, atol=1e-4)
+    assert np.abs(est.history()[0] - ref.history()[0]).max() > 1.0  # stream 0 kept its (wrong) zero offset
+    mean, std = est.horizon_estimate((0.1, 0.5))
+    assert mean.shape == (2, 2, 6) and std.shape == (2, 2, 6)
+    np.testing.assert_allclose(mean[:, 0], b.mean)
