@@ -5,9 +5,18 @@ whose durations follow the scripted operator's plan (150-600 s). Episode ``i`` g
 ``SeedSequence([seed, i])`` (first 32-bit word), so a dataset is reproducible from one base seed and episodes
 are independent of the number of workers and of the completion order.
 
-Each worker process simulates one episode and writes its file directly (atomic); the parent writes
-``manifest.json`` (in spec order) only after every episode has succeeded, so a failed run never looks complete.
-Stiff episodes (about 3x longer plans) are submitted first to balance the workers.
+Two backends run the episodes:
+
+* ``"process"`` (default): a local process pool; each worker process simulates one episode and writes its file
+  directly (atomic).
+* ``"ray"``: one Ray task per episode (``pip install "fdn-env[ray]"``), so the episodes can run on a Ray cluster's
+  machines; a task returns its episode and the parent writes the file (no shared file system needed). The files are
+  bitwise-identical to the process backend's for the same specs. An already initialised Ray (``ray.init(...)``,
+  or ``RAY_ADDRESS`` naming a cluster) is used as it is; otherwise a local instance is started for the run
+  (``workers`` CPUs) and shut down afterwards. Every node needs this package installed.
+
+Either way the parent writes ``manifest.json`` (in spec order) only after every episode has succeeded, so a failed
+run never looks complete. Stiff episodes (about 3x longer plans) are submitted first to balance the workers.
 """
 
 from __future__ import annotations
@@ -26,9 +35,11 @@ import numpy as np
 
 from estimator.episodes import EPISODE_SUFFIX, Episode, manifest_entry, save_episode, write_manifest
 
-__all__ = ["EpisodeSpec", "GenerationResult", "default_specs", "episode_seed", "generate_dataset"]
+__all__ = ["BACKENDS", "EpisodeSpec", "GenerationResult", "default_specs", "episode_seed", "generate_dataset"]
 
 SESSIONS = ("soft", "stiff")
+#: execution backends of :func:`generate_dataset`
+BACKENDS = ("process", "ray")
 EpisodeFn = Callable[..., Episode]
 
 
@@ -103,16 +114,34 @@ def _default_episode_fn() -> EpisodeFn:
     return simulate_episode
 
 
-def _simulate_and_save(episode_fn: EpisodeFn | None, spec: EpisodeSpec, directory: str) -> dict[str, Any]:
-    """Worker: simulate ``spec``, write ``<name>.episode.safetensors`` into ``directory``; return its manifest entry."""
-    start = time.perf_counter()
+def _simulate(episode_fn: EpisodeFn | None, spec: EpisodeSpec) -> Episode:
+    """Simulate ``spec`` (named after it)."""
     fn = episode_fn if episode_fn is not None else _default_episode_fn()
     episode = fn(seed=spec.seed, session=spec.session, seconds=spec.seconds)
     episode.metadata = {**episode.metadata, "name": spec.name}
+    return episode
+
+
+def _save(episode: Episode, spec: EpisodeSpec, directory: str | Path, start: float) -> dict[str, Any]:
+    """Write ``episode`` as ``<name>.episode.safetensors`` into ``directory``; its manifest entry (``wall_s`` since
+    ``start``, a ``time.perf_counter()`` value)."""
     path = save_episode(episode, Path(directory) / f"{spec.name}{EPISODE_SUFFIX}")
     entry = manifest_entry(episode, path.name)
     entry["wall_s"] = round(time.perf_counter() - start, 3)
     return entry
+
+
+def _simulate_and_save(episode_fn: EpisodeFn | None, spec: EpisodeSpec, directory: str) -> dict[str, Any]:
+    """Worker: simulate ``spec``, write ``<name>.episode.safetensors`` into ``directory``; return its manifest entry."""
+    start = time.perf_counter()
+    return _save(_simulate(episode_fn, spec), spec, directory, start)
+
+
+def _simulate_timed(episode_fn: EpisodeFn | None, spec: EpisodeSpec) -> tuple[Episode, float]:
+    """Ray task body: the episode of ``spec`` and the seconds it took to simulate."""
+    start = time.perf_counter()
+    episode = _simulate(episode_fn, spec)
+    return episode, time.perf_counter() - start
 
 
 #: modules whose source determines the simulated data (their hash identifies the simulator build)
@@ -153,19 +182,23 @@ def generate_dataset(
     summary: bool = True,
     mp_context: str | None = None,
     info: dict[str, Any] | None = None,
+    backend: str = "process",
 ) -> GenerationResult:
     """Simulate ``specs`` into ``directory`` (files + ``manifest.json``) and optionally write the dataset summary.
 
     Args:
         directory: output directory (created); existing episode files of the same names are replaced.
         specs: episodes to simulate (see :func:`default_specs`).
-        workers: processes; None = min(2, CPUs, episodes). 1 runs in this process.
+        workers: processes; None = min(2, CPUs, episodes). 1 runs in this process. With ``backend="ray"``: the
+            most episodes in flight at once (None: no limit, the cluster's CPUs decide) and the CPUs of the local
+            Ray instance started when none is initialised (None: all of this machine's).
         episode_fn: ``fn(seed=, session=, seconds=) -> Episode``; default ``fdn_env.dataset.simulate_episode``.
-            Must be picklable (a module-level function) when ``workers > 1``.
+            Must be picklable (a module-level function) when ``workers > 1`` or with Ray.
         progress: show a tqdm progress bar (one tick per finished episode).
         summary: compute the Table-I summary and write ``summary.json/.md`` and ``energy_spectrum.png``.
         mp_context: multiprocessing start method (default ``"forkserver"`` where available, else ``"spawn"``).
         info: extra entries for the manifest's ``info``.
+        backend: ``"process"`` (local process pool) or ``"ray"`` (Ray tasks; see the module docstring).
 
     Raises:
         RuntimeError: an episode failed; the message names it (the manifest is not written).
@@ -177,18 +210,23 @@ def generate_dataset(
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         raise ValueError(f"generate_dataset: episode names must be unique, got {names}")
+    if backend not in BACKENDS:
+        raise ValueError(f"generate_dataset: backend must be one of {BACKENDS}, got {backend!r}")
+    if workers is not None and int(workers) < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    cpus = os.cpu_count() or 1
-    workers = min(2, cpus, len(specs)) if workers is None else int(workers)
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    workers = min(workers, len(specs))
+    if backend == "process":
+        cpus = os.cpu_count() or 1
+        workers = min(2, cpus, len(specs)) if workers is None else int(workers)
+        workers = min(workers, len(specs))
     start = time.perf_counter()
     entries: dict[int, dict[str, Any]] = {}
     bar = tqdm(total=len(specs), unit="episode", desc=f"simulate -> {directory.name}", disable=not progress)
     try:
-        if workers == 1:
+        if backend == "ray":
+            workers = _run_ray(episode_fn, specs, directory, workers, entries, bar)
+        elif workers == 1:
             for i, spec in enumerate(specs):
                 entries[i] = _run_checked(episode_fn, spec, directory)
                 bar.update(1)
@@ -197,8 +235,7 @@ def generate_dataset(
                 mp_context = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
             context = multiprocessing.get_context(mp_context)
             with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-                # longest first (stiff plans are ~3x longer) so that no worker is left with a long episode at the end
-                order = sorted(range(len(specs)), key=lambda i: (specs[i].session != "stiff", i))
+                order = _submission_order(specs)
                 pending: dict[Future, int] = {
                     pool.submit(_simulate_and_save, episode_fn, specs[i], str(directory)): i for i in order
                 }
@@ -220,6 +257,7 @@ def generate_dataset(
     manifest_info = {
         "generator": "fdn_env.generate",
         "specs": [asdict(s) for s in specs],
+        "backend": backend,
         "workers": workers,
         "wall_s": round(wall_s, 3),
         "versions": _versions(),
@@ -235,6 +273,61 @@ def generate_dataset(
         result.summary = dataset_summary(load_dataset(directory, cache_size=1))
         result.summary_paths = write_summary(result.summary, directory)
     return result
+
+
+def _submission_order(specs: Sequence[EpisodeSpec]) -> list[int]:
+    """Indices of ``specs``, longest first (stiff plans are ~3x longer), so no worker is left with a long one last."""
+    return sorted(range(len(specs)), key=lambda i: (specs[i].session != "stiff", i))
+
+
+def _run_ray(
+    episode_fn: EpisodeFn | None,
+    specs: Sequence[EpisodeSpec],
+    directory: Path,
+    workers: int | None,
+    entries: dict[int, dict[str, Any]],
+    bar: Any,
+) -> int:
+    """Simulate ``specs`` as Ray tasks (at most ``workers`` in flight), writing each file here as its task returns.
+
+    Fills ``entries`` (spec index -> manifest entry); returns the parallelism used (tasks in flight at most).
+    """
+    try:
+        import ray
+    except ImportError:
+        raise ImportError('backend="ray" needs Ray: pip install "fdn-env[ray]" (or pip install ray)') from None
+    started = not ray.is_initialized()
+    if started:
+        if os.environ.get("RAY_ADDRESS"):
+            ray.init()  # the cluster RAY_ADDRESS names
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False)
+    try:
+        cluster_cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        limit = min(int(workers) if workers is not None else cluster_cpus, len(specs))
+        task = ray.remote(num_cpus=1)(_simulate_timed)
+        fn_ref = ray.put(episode_fn)
+        queue = _submission_order(specs)
+        pending: dict[Any, int] = {}
+        while queue or pending:
+            while queue and len(pending) < limit:
+                i = queue.pop(0)
+                pending[task.remote(fn_ref, specs[i])] = i
+            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            i = pending.pop(ref)
+            try:
+                episode, sim_s = ray.get(ref)
+            except Exception as exc:
+                for other in pending:
+                    ray.cancel(other)
+                cause = getattr(exc, "cause", None) or exc
+                raise RuntimeError(f"episode {specs[i].name!r} ({asdict(specs[i])}) failed: {cause}") from exc
+            entries[i] = _save(episode, specs[i], directory, time.perf_counter() - sim_s)
+            bar.update(1)
+        return limit
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def _run_checked(episode_fn: EpisodeFn | None, spec: EpisodeSpec, directory: Path) -> dict[str, Any]:

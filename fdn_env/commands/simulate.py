@@ -29,7 +29,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--session", choices=("soft", "stiff"), default=None, help="one session only (default: both)")
     parser.add_argument("--seconds", type=float, default=None, help="fixed episode duration in s (default: the plan's)")
     parser.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
-    parser.add_argument("--workers", type=int, default=None, help="worker processes (default: min(2, CPUs))")
+    parser.add_argument(
+        "--workers", type=int, default=None,
+        help="worker processes (default: min(2, CPUs)); with --backend ray: most episodes in flight at once "
+        "(default: the Ray cluster's CPUs)",
+    )
+    parser.add_argument(
+        "--backend", choices=("process", "ray"), default="process",
+        help="run the episodes in a local process pool (default) or as Ray tasks (needs the 'ray' extra; uses the "
+        "cluster RAY_ADDRESS names, else starts a local Ray instance); the files are identical",
+    )
     parser.add_argument("--video", default=None, metavar="PATH", help="also write a short .mp4 or .gif of an episode")
     parser.add_argument("--video-seconds", type=float, default=10.0, help="video length in s (default 10)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -42,8 +51,14 @@ def run(args: argparse.Namespace) -> int:
     """Generate the dataset described by ``args``; returns 0 on success, 2 on a usage error."""
     if args.video:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports MuJoCo: headless offscreen rendering
+    import importlib.util
+
     from fdn_env.dataset_stats import format_summary
     from fdn_env.generate import default_specs, generate_dataset
+
+    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
+        print('fdn simulate: --backend ray needs Ray: pip install "fdn-env[ray]"', file=sys.stderr)
+        return 2
 
     try:
         specs = default_specs(episodes=args.episodes, session=args.session, seconds=args.seconds, seed=args.seed)
@@ -57,10 +72,11 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         summary=not args.no_summary,
         info={"command": "fdn simulate", "base_seed": args.seed},
+        backend=args.backend,
     )
     print(
         f"wrote {len(result.entries)} episodes ({result.robot_time_s:.1f} s of robot time) to {result.directory} "
-        f"in {result.wall_s:.1f} s with {result.workers} worker(s)"
+        f"in {result.wall_s:.1f} s with {result.workers} worker(s) ({args.backend} backend)"
     )
     if result.summary is not None:
         print(format_summary(result.summary))
