@@ -15,8 +15,8 @@ __all__ = ["__version__", "load"]
 
 
 def __getattr__(name: str) -> Any:
-    if name == "load":
-        from estimator.forecaster import load
+    if name == "load":  # resolves names such as "default" (estimator.weights) before estimator.forecaster.load
+        from estimator.weights import load
 
         return load
     raise AttributeError(f"module 'estimator' has no attribute {name!r}")

@@ -127,6 +127,11 @@ class StreamingEstimator:
         """(S,) streams with L samples since their last reset."""
         return self._count >= self.seq_len
 
+    @property
+    def usable(self) -> np.ndarray:
+        """(S,) the last :meth:`update` returned a forecast (warm and finite), not the constant predictor."""
+        return getattr(self, "_last_use", np.zeros(self.n_streams, dtype=bool)).copy()
+
     def history(self) -> np.ndarray:
         """(S, L, 5n) the last L feature rows of every stream, oldest first (physical units)."""
         order = (self._pos + np.arange(self.seq_len)) % self.seq_len

@@ -7,12 +7,18 @@ models have something learnable. Deterministic for a given seed.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 
 from estimator._version import __version__
 from estimator.episodes import Episode
 
-__all__ = ["synthetic_episode"]
+__all__ = ["synthetic_episode", "tiny_fdn_checkpoint", "TINY_FDN"]
+
+#: FDNConfig overrides of a tiny FDN (a few thousand parameters) for tests and examples
+TINY_FDN = {"d_model": 16, "d_ff": 32, "n_heads": 2, "e_layers": 1, "n_filters": 4}
 
 
 def synthetic_episode(
@@ -59,3 +65,43 @@ def synthetic_episode(
     }
     extras = {"wrench_true_base": wrench_base.copy(), "contact": contact > 0}
     return Episode(t, q, u, wrench_base.copy(), sensor_rotation, sensor_position, metadata, extras)
+
+
+def tiny_fdn_checkpoint(
+    directory: str | os.PathLike[str],
+    n_episodes: int = 4,
+    n_samples: int = 600,
+    steps: int = 20,
+    seed: int = 0,
+    model_overrides: dict | None = None,
+) -> Path:
+    """Train a tiny FDN on synthetic episodes with the project's own ``estimator.train.train`` and save it.
+
+    Args:
+        directory: output directory of the run; the checkpoint is ``<directory>/checkpoints/E1``.
+        n_episodes: synthetic episodes (half soft, half stiff; one of each is held out as the test split).
+        n_samples: samples per episode (>= 200 = L + T).
+        steps: optimisation steps (one epoch, batch 16, window stride 10).
+        seed: seed of the data and the training run.
+        model_overrides: FDNConfig overrides (default :data:`TINY_FDN`).
+
+    Returns:
+        the checkpoint directory (loadable with ``estimator.load``). Takes a few seconds on one CPU thread.
+    """
+    from estimator.data import EpisodeArrays
+    from estimator.signal import preprocess_episode
+    from estimator.train import TrainConfig, train
+
+    arrays = []
+    for i in range(int(n_episodes)):
+        session = "soft" if i % 2 == 0 else "stiff"
+        p = preprocess_episode(synthetic_episode(n_samples, seed=seed * 1000 + i, session=session, name=f"tiny{i}"))
+        arrays.append(EpisodeArrays(p.name, session, p.x, p.wrench, p.u_offset))
+    test = [arrays[0].name, arrays[1].name] if len(arrays) > 2 else None
+    cfg = TrainConfig(
+        out_dir=str(directory), profile="tiny", model_overrides=dict(TINY_FDN if model_overrides is None else
+                                                                     model_overrides),
+        seed=int(seed), epochs=1, batch_size=16, lr=1e-3, window_stride=10, max_steps_per_epoch=int(steps),
+        test_episodes=test, evaluate=False, figure=False, tensorboard=False, progress=False, save_optimizer=False,
+    )
+    return train(cfg, episodes=arrays).checkpoint
