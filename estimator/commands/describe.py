@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import argparse
 
+from estimator.commands import cli_description
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``describe`` sub-parser."""
     parser = subparsers.add_parser("describe", help="print the FDN modules and parameter count",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                                   description=cli_description(__doc__),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default="estimator/fdn.yaml", metavar="YAML",
                         help="FDN config (shipped name or path; default estimator/fdn.yaml)")
     parser.add_argument("--ablation", default="full", help="Table V ablation applied on top (default full)")

@@ -11,17 +11,21 @@ from __future__ import annotations
 
 import argparse
 
+from estimator.commands import cli_description
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``evaluate`` sub-parser."""
     parser = subparsers.add_parser("evaluate", help="test metrics of a checkpoint (wRMSE, pRMSE, CRPS)",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                                   description=cli_description(__doc__),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("checkpoint", metavar="CKPT", help="checkpoint directory (e.g. OUT/checkpoints/E5)")
     parser.add_argument("--data", required=True, help="dataset directory")
     parser.add_argument("--out", default=None, help="write metrics.json and reconstruction.png here")
     parser.add_argument("--test", nargs="+", default=None, metavar="NAME", help="test episode names")
-    parser.add_argument("--delays-ms", nargs="+", type=int, default=[100, 1000], help="t_delay values in ms")
-    parser.add_argument("--batch-size", type=int, default=512, help="windows per forward pass")
+    parser.add_argument("--delays-ms", nargs="+", type=int, default=[100, 1000],
+                        help="t_delay values in ms (default: 100 1000)")
+    parser.add_argument("--batch-size", type=int, default=512, help="windows per forward pass (default: 512)")
     parser.add_argument("--segment-s", type=float, default=None,
                         help="score only the centred S seconds of each test episode (default: everything)")
     parser.add_argument("--all-horizons", action="store_true",

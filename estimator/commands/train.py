@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import argparse
 
+from estimator.commands import cli_description
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``train`` sub-parser."""
     parser = subparsers.add_parser("train", help="train FDN on episode records (quick or paper profile)",
-                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                                   description=cli_description(__doc__),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", required=True, help="dataset directory (manifest.json + episode files)")
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--profile", choices=("quick", "paper"), default="paper",

@@ -11,13 +11,15 @@ import argparse
 import json
 import sys
 
+from estimator.commands import cli_description
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``dataset-stats`` sub-parser."""
     parser = subparsers.add_parser(
         "dataset-stats",
         help="print a Table-I-style summary of an episode dataset",
-        description=__doc__,
+        description=cli_description(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("dir", metavar="DIR", help="dataset directory, episode file or authors' npy layout root")

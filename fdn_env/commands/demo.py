@@ -13,6 +13,8 @@ import json
 import time
 from pathlib import Path
 
+from estimator.commands import cli_description, count_noun
+
 __all__ = ["add_parser", "run"]
 
 
@@ -20,15 +22,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser = subparsers.add_parser(
         "demo",
         help="main job: simulate the default dataset, train FDN (quick profile), print test metrics",
-        description=__doc__,
+        description=cli_description(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--out", type=Path, default=Path("outputs/demo"), help="output directory (%(default)s)")
+    parser.add_argument(
+        "--out", type=Path, default=Path("outputs/demo"), help="output directory (default: %(default)s)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="base seed of the dataset and of training (default: 0)")
     parser.add_argument("--episodes", type=int, default=None, help="episodes to simulate (default: 12, as the paper)")
     parser.add_argument("--seconds", type=float, default=None, help="fixed episode duration, s (default: the plan)")
     parser.add_argument("--workers", type=int, default=None, help="simulation processes (default: up to 2)")
-    parser.add_argument("--profile", default="quick", choices=["quick", "paper"], help="training profile (%(default)s)")
+    parser.add_argument(
+        "--profile", default="quick", choices=["quick", "paper"], help="training profile (default: %(default)s)"
+    )
     parser.add_argument("--regenerate", action="store_true", help="simulate again even if the dataset exists")
     parser.add_argument("--skip-train", action="store_true", help="only simulate and summarise the dataset")
     return parser
@@ -69,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"[1/3] reusing the dataset in {data_dir} (pass --regenerate to simulate again)")
         summary = dataset_summary(load_dataset(data_dir, cache_size=1))
     else:
-        print(f"[1/3] simulating {len(specs)} episodes into {data_dir}")
+        print(f"[1/3] simulating {count_noun(len(specs), 'episode')} into {data_dir}")
         result = generate_dataset(data_dir, specs, workers=args.workers)
         summary = result.summary
         print(f"      {result.robot_time_s / 60:.1f} min of robot time in {result.wall_s / 60:.1f} min wall time")

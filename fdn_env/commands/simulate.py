@@ -1,12 +1,13 @@
 """``fdn simulate``: generate a simulated episode dataset (default: the paper's 6 soft + 6 stiff layout).
 
     fdn simulate --out DIR [--episodes N] [--session soft|stiff] [--seconds S] [--seed K] [--workers W]
-                 [--video PATH] [--video-seconds S] [--no-progress] [--no-summary]
+                 [--backend process|ray] [--video PATH] [--video-seconds S] [--no-progress] [--no-summary]
 
 Without ``--seconds`` the episode durations follow the scripted operator's plan (150-600 s). Writes the episode
 files, ``manifest.json``, ``summary.json``/``summary.md`` (Table-I-style summary and band energy shares) and
 ``energy_spectrum.png`` into DIR, and prints the summary. ``--video PATH`` also writes a short MP4/GIF of the first
-episode's seed and session (``MUJOCO_GL=egl`` headless).
+episode's seed and session (``MUJOCO_GL=egl`` headless). ``--backend ray`` runs the episodes as Ray tasks (on the
+cluster ``RAY_ADDRESS`` names, else on a local Ray instance) and writes the same files as the default process pool.
 """
 
 from __future__ import annotations
@@ -15,13 +16,15 @@ import argparse
 import os
 import sys
 
+from estimator.commands import cli_description, count_noun
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``simulate`` sub-parser."""
     parser = subparsers.add_parser(
         "simulate",
         help="generate a simulated episode dataset with a summary (default: 6 soft + 6 stiff episodes)",
-        description=__doc__,
+        description=cli_description(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--out", required=True, help="output directory")
@@ -75,8 +78,9 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
     )
     print(
-        f"wrote {len(result.entries)} episodes ({result.robot_time_s:.1f} s of robot time) to {result.directory} "
-        f"in {result.wall_s:.1f} s with {result.workers} worker(s) ({args.backend} backend)"
+        f"wrote {count_noun(len(result.entries), 'episode')} ({result.robot_time_s:.1f} s of robot time) to "
+        f"{result.directory} in {result.wall_s:.1f} s with {count_noun(result.workers, 'worker')} ({args.backend} "
+        "backend)"
     )
     if result.summary is not None:
         print(format_summary(result.summary))
