@@ -205,9 +205,22 @@ def test_episode_objects_as_source_and_joint_count_check():
         env7.reset(seed=0)
 
 
+def test_default_source_is_the_shipped_sample_episode():
+    from fdn_env.sample_data import SAMPLE_EPISODE
+
+    env = ReplayEnv()
+    obs, info = env.reset(seed=0)
+    assert info["episode"] == "sample_episode" and SAMPLE_EPISODE.stat().st_size <= 1_100_000
+    assert env.observation_space.contains(obs) and info["ft_base"].shape == (6,)
+    n, contact, truncated = 0, 0, False
+    while not truncated:
+        obs, _, _, truncated, info = env.step(env.action_space.sample())
+        n += 1
+        contact += info["contact"]
+    assert n >= 1999 and contact > n // 2  # >= 20 s, mostly cutting
+
+
 def test_constructor_errors(tmp_path):
-    with pytest.raises(ValueError, match="needs source"):
-        ReplayEnv()
     with pytest.raises(FileNotFoundError, match="does not exist"):
         ReplayEnv(source=tmp_path / "nothing")
     with pytest.raises(ValueError, match="action_mode"):

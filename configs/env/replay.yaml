@@ -2,7 +2,8 @@
 # constructor keywords; gymnasium.make("fdn_env/GrindingReplay-v0", source=..., **overrides) overrides them.
 # max_episode_steps: null -> no TimeLimit; the env truncates at the end of each record.
 max_episode_steps: null
-source: null                  # episode file, dataset directory or FDN authors' npy layout root (required)
+source: null                  # episode file, dataset directory or FDN authors' npy layout root
+                              # (null: the shipped sample episode, fdn_env/samples/; python -m fdn_env.sample_data)
 action_mode: tool_velocity    # tool_velocity: (2,) x-z drum velocity; valve: (3,) J2-J4 spool commands (ignored)
 episode_order: random         # random (seeded) | sequential
 target_depth: 0.013           # m (null: the record's metadata d_z_plan_m, else 0.013)

@@ -16,8 +16,10 @@ module is the task: observation, action mapping, reward, termination, episode le
 * **Termination**: the drum centre leaves the workspace box (``terminate_outside_workspace``). **Truncation**: the
   episode length is reached, or the physics diverges (then ``info["diverged"] = True``).
 * **info**: ``wrench`` — true wrench at the sensor in the base frame (N, Nm); ``ft_raw`` — the simulated F/T
-  reading (sensor frame, with noise/bias/filtering); ``removed_volume`` (m³), ``contact``, ``depth`` (m),
-  ``tool_position`` (m), ``diverged``, ``t`` (s), the reward terms, ``session`` and ``valve_command``.
+  reading (sensor frame, with noise/bias/filtering); ``ft_base`` — that reading rotated into the base frame
+  (``R @ f``, ``R @ m``; not offset-free: what :class:`estimator.sources.SensorSource` consumes);
+  ``removed_volume`` (m³), ``contact``, ``depth`` (m), ``tool_position`` (m), ``diverged``, ``t`` (s), the reward
+  terms, ``session`` and ``valve_command``.
 
 Reset options: ``session`` ("soft" | "stiff" | "random"), ``episode_seconds`` (s; None = the operator's plan),
 ``operator`` (bool), ``warmup_seconds`` (s the operator drives before the episode starts), ``target_depth`` (m)
@@ -185,10 +187,13 @@ class GrindingEnv(gym.Env):
         return math.isfinite(total)
 
     def _info(self, s: Any, terms: dict[str, float], diverged: bool, valve: np.ndarray) -> dict[str, Any]:
+        rot = np.asarray(s.sensor_rotation, dtype=np.float64)
+        ft = np.array(s.ft_raw, dtype=np.float64)
         info: dict[str, Any] = {
             "t": float(s.t),
             "wrench": np.array(s.wrench_true_base, dtype=np.float64),
-            "ft_raw": np.array(s.ft_raw, dtype=np.float64),
+            "ft_raw": ft,
+            "ft_base": np.concatenate((rot @ ft[:3], rot @ ft[3:])),
             "removed_volume": float(s.removed_volume),
             "contact": bool(s.contact),
             "depth": float(s.depth),

@@ -84,7 +84,9 @@ OBSERVATION_SIZE: Final = sum(size for _, size, _ in OBSERVATION_FIELDS)
 ACTION_MODES: Final = ("tool_velocity", "valve")
 
 #: ``info`` keys that both envs return at every reset and step: ``t`` (s), ``wrench`` (6,) true/processed wrench
-#: in the base frame (N, Nm), ``ft_raw`` (6,) raw F/T reading in the sensor frame, ``removed_volume`` (m³ since
+#: in the base frame (N, Nm), ``ft_raw`` (6,) raw F/T reading in the sensor frame, ``ft_base`` (6,) that reading
+#: rotated into the base frame (forces and moments, not offset-free; the wrench sources' ``measurement``),
+#: ``removed_volume`` (m³ since
 #: reset), ``contact`` (bool), ``depth`` (m below the original surface), ``tool_position`` (3,) m, ``diverged``
 #: (bool), ``session`` (str) and the reward terms of :mod:`fdn_env.envs.reward` (0 at reset). Grinding-v0 adds
 #: ``valve_command``; GrindingReplay-v0 adds ``episode`` (name) and ``row``.
@@ -92,6 +94,7 @@ INFO_KEYS: Final = (
     "t",
     "wrench",
     "ft_raw",
+    "ft_base",
     "removed_volume",
     "contact",
     "depth",
