@@ -5,6 +5,7 @@ id                             entry point                                defaul
 =============================  =========================================  ===========================
 ``fdn_env/Grinding-v0``        ``fdn_env.envs.grinding_env:GrindingEnv``  ``configs/env/grinding.yaml``
 ``fdn_env/GrindingReplay-v0``  ``fdn_env.envs.replay_env:ReplayEnv``      ``configs/env/replay.yaml``
+``fdn_env/ForceGrinding-v0``   ``fdn_env.envs.force_grinding_env:...``   ``configs/env/force_grinding.yaml``
 =============================  =========================================  ===========================
 
 Each YAML file holds the env's constructor keywords plus ``max_episode_steps`` (the ``TimeLimit``; null for
@@ -25,6 +26,7 @@ __all__ = ["ENV_SPECS", "register_envs", "env_defaults"]
 ENV_SPECS: dict[str, tuple[str, str]] = {
     "fdn_env/Grinding-v0": ("fdn_env.envs.grinding_env:GrindingEnv", "env/grinding.yaml"),
     "fdn_env/GrindingReplay-v0": ("fdn_env.envs.replay_env:ReplayEnv", "env/replay.yaml"),
+    "fdn_env/ForceGrinding-v0": ("fdn_env.envs.force_grinding_env:ForceGrindingEnv", "env/force_grinding.yaml"),
 }
 
 
