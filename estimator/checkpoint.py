@@ -11,7 +11,9 @@ A checkpoint is a directory::
 
 Loading rebuilds the model from the JSON config and checks the weights file against it key by key
 (names, shapes, dtypes) before copying anything; any disagreement raises :class:`CheckpointError`
-naming the file and the key. ``torch.load``/``pickle`` are never used.
+naming the file and the key. The model-defining fields of ``checkpoint.json`` are sealed in the weights
+header (whose SHA-256 checkpoint.json records), so editing either file is detected. ``torch.load``/``pickle``
+are never used.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from safetensors.torch import load_file, save_file
 
 from estimator._version import __version__
 from estimator.data import NormStats
+from estimator.episodes import umask_file_mode
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -50,6 +53,10 @@ META_FILE = "checkpoint.json"
 WEIGHTS_FILE = "model.safetensors"
 OPTIM_FILE = "optimizer.safetensors"
 OPTIM_INDEX = "optimizer.json"
+#: safetensors-header metadata key holding a JSON copy of the checkpoint.json fields that define the model
+#: (model_class, model_config, norm_stats, train_state); the weights file's SHA-256 in checkpoint.json covers it.
+PROTECTED_KEY = "fdn_env.protected"
+PROTECTED_FIELDS = ("model_class", "model_config", "norm_stats", "train_state")
 
 
 class CheckpointError(ValueError):
@@ -94,7 +101,17 @@ def register_model(
     _REGISTRY[name] = lambda: entry
 
 
+def _register_baselines() -> None:
+    """Register the baseline model classes of :mod:`estimator.models.registry` (idempotent, imports lazily)."""
+    from estimator.models.registry import checkpoint_builders
+
+    for class_name, (config_from_dict, build) in checkpoint_builders().items():
+        _REGISTRY.setdefault(class_name, lambda c=config_from_dict, b=build: _ModelEntry(c, b))
+
+
 def _entry(name: str, path: Path) -> _ModelEntry:
+    if name not in _REGISTRY:
+        _register_baselines()
     if name not in _REGISTRY:
         raise CheckpointError(path, f"unknown model class {name!r}; known: {sorted(_REGISTRY)}", key="model_class")
     return _REGISTRY[name]()
@@ -116,6 +133,7 @@ def _sha256(path: Path) -> str:
 def _atomic_write_text(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, umask_file_mode())  # mkstemp makes 0600; respect the umask like a plain open()
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
@@ -129,7 +147,15 @@ def _atomic_save_tensors(path: Path, tensors: dict[str, torch.Tensor], metadata:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp, metadata=metadata)
+        seen: set[int] = set()
+        arrays = {}
+        for k, v in tensors.items():  # tensors sharing storage (e.g. gpytorch constraint buffers) are copied apart
+            v = v.detach().cpu()
+            ptr = v.untyped_storage().data_ptr() if v.numel() else -1
+            arrays[k] = v.clone() if ptr in seen else v.contiguous()
+            seen.add(ptr)
+        save_file(arrays, tmp, metadata=metadata)
+        os.chmod(tmp, umask_file_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -158,6 +184,11 @@ def _resolve_dir(path: str | os.PathLike[str]) -> Path:
     path = Path(path)
     if path.is_file() and path.name == META_FILE:
         return path.parent
+    if path.is_file():
+        hint = f" (its directory {str(path.parent)!r} may be the checkpoint)" if (path.parent / META_FILE).is_file() \
+            else ""
+        raise CheckpointError(path, f"is a file, but a checkpoint is a directory holding {META_FILE} and "
+                              f"{WEIGHTS_FILE}{hint}")
     if not path.is_dir():
         raise CheckpointError(path, "checkpoint directory not found")
     return path
@@ -242,6 +273,49 @@ def _validate_state(path: Path, header: dict, expected: dict[str, torch.Tensor])
             raise CheckpointError(path, f"dtype {dtype} but the config's model expects {want}", key=key)
 
 
+def _first_difference(a: Any, b: Any, where: str) -> str | None:
+    """Dotted path of the first place where JSON values ``a`` and ``b`` differ, or None when equal."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(set(a) | set(b)):
+            if key not in a or key not in b:
+                return f"{where}.{key}"
+            found = _first_difference(a[key], b[key], f"{where}.{key}")
+            if found:
+                return found
+        return None
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            found = _first_difference(x, y, f"{where}[{i}]")
+            if found:
+                return found
+        return None
+    return None if (a == b and type(a) is type(b)) or (isinstance(a, int | float) and not isinstance(a, bool)
+                                                      and isinstance(b, int | float) and a == b) else where
+
+
+def _verify_protected(weights: Path, meta_path: Path, meta: dict) -> None:
+    """Refuse a checkpoint.json whose model-defining fields differ from the copy sealed in the weights file."""
+    try:
+        with safe_open(str(weights), framework="pt") as fh:
+            header_meta = fh.metadata() or {}
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise CheckpointError(weights, f"not a readable safetensors file ({exc})") from None
+    if PROTECTED_KEY not in header_meta:
+        raise CheckpointError(weights, "no integrity record of checkpoint.json in the weights header (written by an "
+                              "older version or by hand); re-save the checkpoint", key=PROTECTED_KEY)
+    try:
+        sealed = json.loads(header_meta[PROTECTED_KEY])
+    except json.JSONDecodeError as exc:
+        raise CheckpointError(weights, f"integrity record is not valid JSON ({exc})", key=PROTECTED_KEY) from None
+    for name in PROTECTED_FIELDS:
+        found = _first_difference(sealed.get(name), meta.get(name), name)
+        if found:
+            raise CheckpointError(meta_path, "field differs from the value sealed in model.safetensors when the "
+                                  "checkpoint was saved: checkpoint.json was modified", key=found)
+
+
 # ----------------------------------------------------------------------------------------------
 # save
 # ----------------------------------------------------------------------------------------------
@@ -311,8 +385,15 @@ def save_checkpoint(
     directory.mkdir(parents=True, exist_ok=True)
     config_dict = model_config.to_dict() if hasattr(model_config, "to_dict") else dict(model_config)
     tag = {"format": CHECKPOINT_FORMAT, "package_version": __version__}
+    protected = {
+        "model_class": model_class,
+        "model_config": _json_ready(config_dict, "model_config"),
+        "norm_stats": norm_stats.to_dict(),
+        "train_state": _json_ready(train_state or {}, "train_state"),
+    }
     weights = directory / WEIGHTS_FILE
-    _atomic_save_tensors(weights, dict(model.state_dict()), tag)
+    sealed = {**tag, PROTECTED_KEY: json.dumps(protected, sort_keys=True)}
+    _atomic_save_tensors(weights, dict(model.state_dict()), sealed)
     files = {WEIGHTS_FILE: {"sha256": _sha256(weights)}}
     if optimizer is not None:
         tensors, index = _optimizer_payload(model, optimizer)
@@ -335,11 +416,8 @@ def save_checkpoint(
         "format_version": FORMAT_VERSION,
         "package_version": __version__,
         "torch_version": torch.__version__,
-        "model_class": model_class,
-        "model_config": _json_ready(config_dict, "model_config"),
-        "norm_stats": norm_stats.to_dict(),
+        **protected,
         "n_parameters": int(sum(p.numel() for p in model.parameters())),
-        "train_state": _json_ready(train_state or {}, "train_state"),
         "extra": _json_ready(extra or {}, "extra"),
         "files": files,
     }
@@ -368,7 +446,9 @@ def load_checkpoint(path: str | os.PathLike[str], model_overrides: dict | None =
     """Load and validate a checkpoint directory (or its ``checkpoint.json``).
 
     Checks, in order: JSON format/version/required fields; the weight file's SHA-256; the config
-    builds a model; the weights' tensor names, shapes and dtypes equal that model's state_dict.
+    builds a model; the weights' tensor names, shapes and dtypes equal that model's state_dict; the
+    model-defining JSON fields (model class, config, normalisation stats, train state) equal the copy sealed
+    in the weights header at save time (so an edited ``checkpoint.json`` is refused, naming the field).
 
     Args:
         path: checkpoint directory or its ``checkpoint.json``.
@@ -397,6 +477,7 @@ def load_checkpoint(path: str | os.PathLike[str], model_overrides: dict | None =
     model = entry.build(config)
     expected = model.state_dict()
     _validate_state(weights, _read_header(weights), expected)
+    _verify_protected(weights, meta_path, meta)
     n_in = getattr(config, "n_inputs", None)
     if n_in is not None and norm_stats.mean_i.shape[0] != n_in:
         raise CheckpointError(meta_path, f"norm_stats has {norm_stats.mean_i.shape[0]} inputs, config {n_in}",

@@ -318,6 +318,8 @@ class WindowBatch:
         x: (B, L, 5n) inputs.  y: (B, T, 6) targets.
         y_trend, y_res: (B, T, 6) per-window 1 Hz decomposition of ``y`` (None if not requested).
         episode: (B,) episode index into the dataset's episode list.  start: (B,) window start row.
+        y_now: (B, 6) wrench at the last input row ``s + L - 1`` (the target W_t of point and
+            sequence-to-point estimators).
     """
 
     x: torch.Tensor
@@ -326,6 +328,7 @@ class WindowBatch:
     y_res: torch.Tensor | None
     episode: np.ndarray
     start: np.ndarray
+    y_now: torch.Tensor | None = None
 
     def __len__(self) -> int:
         return int(self.x.shape[0])
@@ -413,7 +416,8 @@ class WindowDataset(torch.utils.data.Dataset):
         trend = res = None
         if decompose:
             trend, res = decompose_targets(y)
-        return WindowBatch(x, y, trend, res, ep, self.start[indices].copy())
+        y_now = self._y[base[:, 0] + (self.seq_len - 1)]
+        return WindowBatch(x, y, trend, res, ep, self.start[indices].copy(), y_now)
 
 
 class WindowLoader:

@@ -45,6 +45,7 @@ __all__ = [
     "save_dataset",
     "save_episode",
     "write_manifest",
+    "umask_file_mode",
     "manifest_entry",
 ]
 
@@ -219,11 +220,26 @@ def _check_finite(source: Any, name: str, value: np.ndarray) -> None:
         raise EpisodeFormatError(source, name, f"non-finite value {value[tuple(bad)]!r} at index [{index}]")
 
 
+def umask_file_mode() -> int:
+    """Permission bits a plain ``open(path, "w")`` would give a new file: ``0o666 & ~umask``.
+
+    ``tempfile.mkstemp`` creates files 0600 whatever the umask; atomic writers chmod their temporary file to this
+    mode so the renamed result respects the umask like any other file.
+    """
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def _atomic_write_bytes(path: Path, payload: bytes) -> None:
-    """Write ``payload`` to ``path`` via a temporary file in the same directory and an atomic rename."""
+    """Write ``payload`` to ``path`` via a temporary file in the same directory and an atomic rename.
+
+    The file ends up with the umask's permissions (:func:`umask_file_mode`), not mkstemp's 0600.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, umask_file_mode())
         with os.fdopen(fd, "wb") as fh:
             fh.write(payload)
             fh.flush()

@@ -54,10 +54,17 @@ class Forecaster:
         meta: checkpoint metadata (optional, informational).
         fast: use the model's fused inference snapshot (``model.fast_forecaster()``) when it has one; it is
             taken at construction, so later weight changes need a new Forecaster.
+        probabilistic: None = the config's ``probabilistic`` (baselines) or ``residual_head`` (FDN); False scores
+            a probabilistic model by its mean only (std 0), e.g. GPR as the authors did.
+
+    Baselines (``estimator.models.baselines``) return the same ``(trend, mu, logvar)`` triple: deterministic models
+    put their prediction in ``trend`` (mu = 0, std = 0); point and sequence-to-point estimators broadcast their
+    estimate of W_t over the whole horizon (the delayed zero-order hold the paper scores them with), so they run
+    unchanged in :func:`estimator.evaluate.reconstruct` and :class:`estimator.online.StreamingEstimator`.
     """
 
     def __init__(self, model: torch.nn.Module, config: Any, norm_stats: NormStats, meta: dict | None = None,
-                 fast: bool = True) -> None:
+                 fast: bool = True, probabilistic: bool | None = None) -> None:
         self.model = model.eval()
         self.config = config
         self.norm_stats = norm_stats
@@ -66,7 +73,9 @@ class Forecaster:
         self.pred_len = int(getattr(config, "pred_len", 100))
         self.n_inputs = int(norm_stats.mean_i.shape[0])
         self.fs_hz = float(getattr(config, "fs_hz", 100.0))
-        self.probabilistic = bool(getattr(config, "residual_head", True))
+        if probabilistic is None:
+            probabilistic = getattr(config, "probabilistic", getattr(config, "residual_head", True))
+        self.probabilistic = bool(probabilistic)
         make_fast = getattr(model, "fast_forecaster", None) if fast else None
         self._fast = make_fast() if callable(make_fast) else None
         self._mean_i = torch.as_tensor(norm_stats.mean_i, dtype=torch.float32)
@@ -75,12 +84,13 @@ class Forecaster:
         self._std_o = torch.as_tensor(norm_stats.std_o, dtype=torch.float32)
 
     @classmethod
-    def from_checkpoint(cls, path: str | os.PathLike[str], fast: bool = True) -> Forecaster:
+    def from_checkpoint(cls, path: str | os.PathLike[str], fast: bool = True,
+                        probabilistic: bool | None = None) -> Forecaster:
         """Load a checkpoint directory written by :func:`estimator.checkpoint.save_checkpoint`."""
         from estimator.checkpoint import load_checkpoint
 
         ckpt = load_checkpoint(path)
-        return cls(ckpt.model, ckpt.config, ckpt.norm_stats, ckpt.meta, fast=fast)
+        return cls(ckpt.model, ckpt.config, ckpt.norm_stats, ckpt.meta, fast=fast, probabilistic=probabilistic)
 
     @property
     def dt(self) -> float:
@@ -95,11 +105,15 @@ class Forecaster:
         return steps - 1
 
     def _check(self, x: torch.Tensor) -> torch.Tensor:
+        L, c = self.seq_len, self.n_inputs
         if x.ndim == 2:
             x = x[None]
-        if x.ndim != 3 or x.shape[1] != self.seq_len or x.shape[2] != self.n_inputs:
+        if x.ndim != 3 or x.shape[1] != L or x.shape[2] != c:
+            shape = tuple(x.shape[1:] if x.shape[0] == 1 else x.shape)
+            hint = " (it looks transposed: time must be the first axis of a history)" if shape[-2:] == (c, L) else ""
             raise ValueError(
-                f"Forecaster.forecast: x must be (B, {self.seq_len}, {self.n_inputs}), got {tuple(x.shape)}"
+                f"Forecaster.forecast: x must be (B, L, 5n) = (B, {L}, {c}) or one history (L, 5n) = ({L}, {c}), "
+                f"got {tuple(x.shape)}{hint}"
             )
         if not torch.isfinite(x).all():
             raise ValueError("Forecaster.forecast: x contains NaN or Inf")
@@ -123,8 +137,9 @@ class Forecaster:
         """Forecast from physical-unit histories.
 
         Args:
-            x: (B, L, 5n) or (L, 5n) ``[dq, qdot, qddot, u, q0]`` (rad, rad/s, rad/s², Pa, rad);
-                numpy array or torch tensor.
+            x: (B, L, 5n) or one history (L, 5n) ``[dq, qdot, qddot, u, q0]`` (rad, rad/s, rad/s², Pa, rad);
+                numpy array or torch tensor. A single history is treated as a batch of one, so the result is
+                always (B, T, 6) and ``.at(h)`` works.
             channel_mask: optional (B, 5n) bool, False for absent channels (7-joint/pretraining use).
 
         Returns:
@@ -132,7 +147,6 @@ class Forecaster:
         """
         is_numpy = not isinstance(x, torch.Tensor)
         xt = torch.from_numpy(np.array(x, dtype=np.float32)) if is_numpy else x.to(torch.float32)
-        squeeze = xt.ndim == 2
         xt = self._check(xt)
         x_norm = (xt - self._mean_i) / self._std_i
         if channel_mask is not None:
@@ -142,8 +156,6 @@ class Forecaster:
         mu = mu_n * self._std_o
         std = std_n * self._std_o
         fields = [trend, mu, std, trend + mu, std]
-        if squeeze:
-            fields = [f[0] for f in fields]
         if is_numpy:
             fields = [f.numpy() for f in fields]
         return Forecast(*fields)
@@ -154,6 +166,6 @@ class Forecaster:
                 f"inputs={self.n_inputs}, probabilistic={self.probabilistic})")
 
 
-def load(path: str | os.PathLike[str], fast: bool = True) -> Forecaster:
-    """Load a checkpoint directory and return its :class:`Forecaster` (``estimator.load``)."""
-    return Forecaster.from_checkpoint(path, fast=fast)
+def load(path: str | os.PathLike[str], fast: bool = True, probabilistic: bool | None = None) -> Forecaster:
+    """Load a checkpoint directory (FDN or any baseline) and return its :class:`Forecaster` (``estimator.load``)."""
+    return Forecaster.from_checkpoint(path, fast=fast, probabilistic=probabilistic)

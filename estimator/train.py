@@ -1,4 +1,4 @@
-"""Train FDN on episode records (``fdn train``), readable top to bottom.
+"""Train FDN or a baseline on episode records (``fdn train``), readable top to bottom.
 
 1. load the dataset and run the episode pipeline (physical units);
 2. split by episode (paper rule or explicit lists) and compute normalisation statistics on the
@@ -11,7 +11,12 @@
    and a reconstruction figure.
 
 Profiles: ``configs/estimator/train_paper.yaml`` (the authors' settings) and ``train_quick.yaml``
-(a CPU-sized run, see its comments).
+(a CPU-sized run, see its comments). After a few steps the measured samples/s and the estimated training time
+are printed.
+
+``TrainConfig.model`` picks the network from :mod:`estimator.models.registry` (``fdn`` or a baseline such as
+``patchtst``); the loop, optimiser, schedule, seeds and checkpoints are the same for all. Baselines bring their own
+objective (``model.training_loss(batch)``) and see ``x' = [q, q̇, q̈, u]`` derived from the same 5n-channel input.
 """
 
 from __future__ import annotations
@@ -43,6 +48,17 @@ from estimator.data import (
 __all__ = ["TrainConfig", "TrainResult", "train", "build_model_config", "set_seed"]
 
 PROFILES = {"quick": "estimator/train_quick.yaml", "paper": "estimator/train_paper.yaml"}
+#: steps after which the measured throughput and the remaining training time are printed
+ESTIMATE_AFTER_STEPS = 10
+
+
+def _duration(seconds: float) -> str:
+    """'42 s', '12.5 min' or '3.2 h'."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 @dataclass
@@ -55,12 +71,15 @@ class TrainConfig:
     """output directory: ``checkpoints/E<k>/``, ``tb/`` (TensorBoard), ``metrics.json``, ``reconstruction.png``."""
     profile: str = "paper"
     """name of the profile the values came from (informational)."""
+    model: str = "fdn"
+    """network: ``fdn`` or a baseline of :data:`estimator.models.registry.MODEL_SPECS` (e.g. ``patchtst``)."""
     model_config: str = "estimator/fdn.yaml"
-    """FDN config: a shipped config name or a YAML path."""
+    """model config: a shipped config name or a YAML path (for a baseline, the FDN default means the baseline's
+    shipped YAML, e.g. ``estimator/patchtst.yaml``)."""
     model_overrides: dict[str, Any] = field(default_factory=dict)
-    """FDNConfig fields to override (e.g. a tiny model for tests)."""
+    """model config fields to override (e.g. a tiny model for tests)."""
     ablation: str = "full"
-    """Table V ablation name (``estimator.models.fdn_config.ABLATIONS``), e.g. ``wo_reshead``."""
+    """Table V ablation name (``estimator.models.fdn_config.ABLATIONS``), e.g. ``wo_reshead`` (FDN only)."""
     seed: int = 0
     """seed of python/numpy/torch, the model initialisation and the window order."""
     epochs: int = 5
@@ -171,9 +190,20 @@ def set_seed(seed: int) -> None:
 
 
 def build_model_config(cfg: TrainConfig):
-    """FDNConfig from the YAML, the ablation and the overrides; L/T checked against the TrainConfig."""
+    """Model config from the YAML, the ablation (FDN) and the overrides; L/T checked against the TrainConfig."""
     from estimator.models.fdn_config import ABLATIONS, FDNConfig
+    from estimator.models.registry import get_spec
 
+    spec = get_spec(cfg.model)
+    if spec.name != "fdn":
+        if cfg.ablation != "full":
+            raise ValueError(f"TrainConfig.ablation={cfg.ablation!r} applies to FDN only, not model {cfg.model!r}")
+        path = spec.yaml if cfg.model_config == "estimator/fdn.yaml" else cfg.model_config
+        model_cfg = spec.load_config(path, cfg.model_overrides)
+        if (model_cfg.seq_len, model_cfg.pred_len) != (cfg.seq_len, cfg.pred_len):
+            raise ValueError(f"model config L/T ({model_cfg.seq_len}, {model_cfg.pred_len}) != TrainConfig "
+                             f"({cfg.seq_len}, {cfg.pred_len})")
+        return model_cfg
     if cfg.ablation not in ABLATIONS:
         raise KeyError(f"TrainConfig.ablation={cfg.ablation!r} unknown; expected one of {sorted(ABLATIONS)}")
     base = FDNConfig.from_yaml(cfg.model_config).to_dict()
@@ -217,7 +247,10 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
           episodes: list[EpisodeArrays] | None = None) -> TrainResult:
     """Run one training job (see module docstring). ``episodes`` skips loading ``cfg.data_dir`` (tests)."""
     from estimator.losses import FDNLoss
-    from estimator.models.fdn import FDN
+    from estimator.models.registry import build_model, get_spec
+
+    spec = get_spec(cfg.model)
+    is_fdn = spec.name == "fdn"
 
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
@@ -245,7 +278,8 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
             f"no training windows: every training episode is shorter than L+T={cfg.seq_len + cfg.pred_len} samples"
         )
     drop_last = len(train_windows) >= cfg.batch_size
-    loader = WindowLoader(train_windows, cfg.batch_size, shuffle=True, seed=cfg.seed, drop_last=drop_last)
+    loader = WindowLoader(train_windows, cfg.batch_size, shuffle=True, seed=cfg.seed, drop_last=drop_last,
+                          decompose=is_fdn)  # only FDN's loss needs the per-window trend/residual targets
     steps_per_epoch = len(loader) if cfg.max_steps_per_epoch is None else min(len(loader), cfg.max_steps_per_epoch)
     total_steps = steps_per_epoch * cfg.epochs
     say(f"{len(train_windows)} training windows (stride {cfg.window_stride}), {steps_per_epoch} steps/epoch, "
@@ -253,8 +287,20 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
 
     # 4. model, optimiser, schedule
     model_cfg = build_model_config(cfg)
-    model = FDN(model_cfg, seed=cfg.seed)
-    loss_fn = FDNLoss(model_cfg)
+    model = build_model(spec.name, model_cfg, seed=cfg.seed)
+    if is_fdn:
+        loss_fn = FDNLoss(model_cfg)
+
+        def objective(batch) -> tuple[torch.Tensor, dict[str, float]]:
+            terms_t = loss_fn(model(batch.x, sample=False), batch.y_trend, batch.y_res)  # no residual sample needed
+            return terms_t.total, {"trend_mse": float(terms_t.trend.detach()),
+                                   "residual_nll": float(terms_t.residual.detach())}
+    else:
+        from estimator.models.baselines.base import absolute_position_stats
+
+        model.set_input_stats(stats, *absolute_position_stats(train_eps))
+        model.prepare_training(train_windows, cfg.seed)
+        objective = model.training_loss
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=cfg.lr, fused=True)  # fused kernel: same update rule, faster on CPU
     scheduler = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=cfg.lr, total_steps=total_steps,
@@ -279,6 +325,9 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         say(scalars.note)
     n_params = sum(p.numel() for p in model.parameters())
     ckpt_dir = out_dir / "checkpoints" / f"E{start_epoch}"
+    start_step = step
+    say(f"{spec.label}: {n_params:,} parameters, {total_steps - step} steps of batch {cfg.batch_size} to run "
+        f"(the time estimate follows after {ESTIMATE_AFTER_STEPS} steps)")
     for epoch in range(start_epoch, cfg.epochs):
         model.train()
         loader.set_epoch(epoch)
@@ -293,9 +342,7 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         for i, batch in enumerate(loader):
             if i >= steps_per_epoch:
                 break
-            out = model(batch.x, sample=False)  # the loss needs mu/logvar only, not a residual sample
-            terms_t = loss_fn(out, batch.y_trend, batch.y_res)
-            loss = terms_t.total
+            loss, parts = objective(batch)
             loss_value = float(loss.detach())
             if not math.isfinite(loss_value):
                 raise FloatingPointError(f"training loss is {loss_value} at step {step + 1} (epoch {epoch + 1})")
@@ -306,8 +353,12 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
             scheduler.step()
             step += 1
             seen += len(batch)
-            terms = {"loss": loss_value, "trend_mse": float(terms_t.trend.detach()),
-                     "residual_nll": float(terms_t.residual.detach())}
+            if step == start_step + ESTIMATE_AFTER_STEPS and cfg.progress:
+                rate = seen / max(time.perf_counter() - t_epoch, 1e-9)
+                left = (total_steps - step) * cfg.batch_size / rate
+                say(f"measured {rate:.0f} samples/s: about {_duration(left)} of training left "
+                    f"({total_steps - step} steps)")
+            terms = {"loss": loss_value, **parts}
             for k, v in terms.items():
                 sums[k] = sums.get(k, 0.0) + v
             if step % cfg.log_every == 0 or i == steps_per_epoch - 1:
@@ -331,7 +382,8 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
                        "n_train_windows": len(train_windows)}
         ckpt_dir = out_dir / "checkpoints" / f"E{epoch + 1}"
         save_checkpoint(ckpt_dir, model, model_cfg, stats, train_state,
-                        optimizer if cfg.save_optimizer else None, scheduler if cfg.save_optimizer else None)
+                        optimizer if cfg.save_optimizer else None, scheduler if cfg.save_optimizer else None,
+                        model_class=spec.class_name)
     scalars.close()
     say(f"checkpoint: {ckpt_dir} ({n_params:,} parameters)")
 
