@@ -123,6 +123,51 @@ def test_simulator_copy_is_independent_of_the_original():
     assert not np.array_equal(sim.data.qpos, qpos)
 
 
+def array_attributes(obj: Any, path: str = "sim", seen: set[int] | None = None) -> dict[str, np.ndarray]:
+    """Every numpy array reachable from ``obj`` through attributes of fdn_env objects, dicts, lists and tuples."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen:
+        return {}
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        return {path: obj}
+    if isinstance(obj, dict):
+        items = [(f"{path}[{k!r}]", v) for k, v in obj.items()]
+    elif isinstance(obj, (list, tuple)):
+        items = [(f"{path}[{i}]", v) for i, v in enumerate(obj)]
+    elif type(obj).__module__.startswith("fdn_env") and hasattr(obj, "__dict__"):
+        items = [(f"{path}.{k}", v) for k, v in vars(obj).items()]
+    else:
+        return {}
+    found: dict[str, np.ndarray] = {}
+    for sub_path, value in items:
+        found.update(array_attributes(value, sub_path, seen))
+    return found
+
+
+@pytest.mark.parametrize("copier", sorted(COPIERS))
+def test_simulator_copy_keeps_every_view_relationship_and_owns_its_arrays(copier):
+    """Arrays that share memory in the original (a view into a packed array) share it in the copy, and no array of
+    the copy shares memory with the original (so a copy never writes into the original or reads stale state)."""
+    sim = GrindingSimulator()
+    sim.reset(seed=4, session="soft")
+    for _ in range(30):
+        sim.step(sim.tool_velocity_to_valve(np.array([0.003, -0.01])))
+    clone = COPIERS[copier](sim)
+    original_arrays, clone_arrays = array_attributes(sim), array_attributes(clone)
+    assert original_arrays.keys() == clone_arrays.keys()
+    names = sorted(original_arrays)
+    shared = {(a, b) for i, a in enumerate(names) for b in names[i + 1:]
+              if np.shares_memory(original_arrays[a], original_arrays[b])}
+    assert ("sim._qref", "sim._vm") in shared  # the walk sees the packed valve-mapping views
+    for a, b in shared:
+        assert np.shares_memory(clone_arrays[a], clone_arrays[b]), f"{a} is no longer a view of {b} in the copy"
+    for name in names:
+        assert not any(np.shares_memory(clone_arrays[name], x) for x in original_arrays.values()), (
+            f"{name} of the copy shares memory with the original"
+        )
+
+
 @pytest.mark.skipif(not egl_available(), reason="no offscreen OpenGL (MUJOCO_GL=egl) on this machine")
 @pytest.mark.parametrize("copier", sorted(COPIERS))
 def test_rendering_env_pickles_without_its_renderer(copier):
