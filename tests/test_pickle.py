@@ -64,10 +64,21 @@ def rollout(env: gym.Env, actions: np.ndarray) -> list[tuple]:
     return [env.step(a) for a in actions]
 
 
-def check_copy_behaves_like_original(make_env: Callable[[], gym.Env], stage: str, copier: str) -> list[tuple]:
-    """Copy an env at ``stage`` with ``copier``; return the reference rollout after the copy point."""
+def action_space_samples(env: gym.Env, n: int, seed: int = 0) -> np.ndarray:
+    """(n, ...) seeded samples of ``env``'s action space."""
+    env.action_space.seed(seed)
+    return np.stack([env.action_space.sample() for _ in range(n)])
+
+
+def check_copy_behaves_like_original(
+    make_env: Callable[[], gym.Env], stage: str, copier: str, actions: np.ndarray | None = None
+) -> list[tuple]:
+    """Copy an env at ``stage`` with ``copier``; return the reference rollout after the copy point.
+
+    ``actions``: at least 200 + ``FOLLOW`` actions; default :func:`push_down_actions`.
+    """
     before = STAGES[stage] or 0
-    actions = push_down_actions(before + FOLLOW)
+    actions = push_down_actions(before + FOLLOW) if actions is None else actions[: before + FOLLOW]
     reference = make_env()
     expected_reset = reference.reset(seed=SEED)
     expected = rollout(reference, actions)
@@ -181,6 +192,19 @@ def test_rendering_env_pickles_without_its_renderer(copier):
     np.testing.assert_array_equal(clone.render(), frame)
     env.close()
     clone.close()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# every registered id with its defaults
+
+
+@pytest.mark.parametrize("copier", sorted(COPIERS))
+@pytest.mark.parametrize("env_id", sorted(k for k in gym.registry if k.startswith("fdn_env/")))
+def test_every_registered_env_copies_mid_episode(env_id, copier):
+    probe = gym.make(env_id)
+    actions = action_space_samples(probe, STAGES["mid_episode"] + FOLLOW)
+    probe.close()
+    check_copy_behaves_like_original(lambda: gym.make(env_id), "mid_episode", copier, actions)
 
 
 # ---------------------------------------------------------------------------------------------------------------
