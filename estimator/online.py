@@ -107,7 +107,9 @@ class StreamingEstimator:
         self.features = CausalInputFilter(s, n, forecaster.fs_hz, u_offset=u_offset)
         self._phase = (np.arange(s) % self.refresh_period) if stagger else np.zeros(s, dtype=np.int64)
         self._history = np.zeros((s, L, 5 * n))
-        self._pos = 0
+        self._pos = np.zeros(s, dtype=np.int64)  # next ring position per stream
+        self._last_valid = np.zeros(s, dtype=bool)
+        self._fc_failed = np.zeros(s, dtype=bool)
         self._count = np.zeros(s, dtype=np.int64)
         self._started = np.zeros(s, dtype=bool)
         self._last_q = np.zeros((s, n))
@@ -134,8 +136,7 @@ class StreamingEstimator:
 
     def history(self) -> np.ndarray:
         """(S, L, 5n) the last L feature rows of every stream, oldest first (physical units)."""
-        order = (self._pos + np.arange(self.seq_len)) % self.seq_len
-        return self._history[:, order]
+        return self._ordered(np.arange(self.n_streams))
 
     def reset(self, stream_ids=None, u_offset: np.ndarray | None = None) -> None:
         """Forget the selected streams (indices or (S,) bool mask; default all), e.g. at an env reset.
@@ -150,6 +151,8 @@ class StreamingEstimator:
         self._last_u[mask] = 0.0
         self._since_held[mask] = self.seq_len
         self._has_forecast[mask] = False
+        self._fc_failed[mask] = False
+        self._last_valid[mask] = False
         self._age[mask] = 0
 
     # ------------------------------------------------------------------------------------------
@@ -168,54 +171,64 @@ class StreamingEstimator:
         valid = np.isfinite(q).all(axis=1) & np.isfinite(u).all(axis=1)
         return q, u, valid, single
 
-    def update(self, q: np.ndarray | None, u: np.ndarray | None) -> OnlineEstimate:
+    def update(self, q: np.ndarray | None, u: np.ndarray | None, stream_ids=None) -> OnlineEstimate:
         """Consume one sample per stream and return the estimate for ``t + t_delay``.
 
         Args:
             q: (S, n) raw joint positions in rad (or (n,) for one stream); rows with NaN/Inf, or None for
                 "no sample this tick" (all streams), are treated as missing.
             u: (S, n) actuation signal (Pa), same shape as ``q``.
+            stream_ids: None (all streams) or indices / an (S,) bool mask: only these streams consume their row
+                (e.g. the first sample of an env that was just reset); the others are unchanged and their rows of
+                the result repeat their last estimate.
         """
         q, u, valid, single = self._inputs(q, u)
-        held = ~valid
+        sel = self.features.stream_mask(stream_ids)
+        part = not sel.all()
+        valid_sel = valid & sel
+        held = sel & ~valid
         q_in = np.where(valid[:, None], q, self._last_q)
         u_in = np.where(valid[:, None], u, self._last_u)
-        self._last_q[valid] = q[valid]
-        self._last_u[valid] = u[valid]
+        self._last_q[valid_sel] = q[valid_sel]
+        self._last_u[valid_sel] = u[valid_sel]
         never = held & ~self._started
-        feats = self.features.update(q_in, u_in)
+        feats = self.features.update(q_in, u_in, streams=sel if part else None)
         if never.any():  # nothing valid since the reset: keep these streams un-started
             self.features.reset(never)
-        self._started |= valid
-        self._history[:, self._pos] = feats
-        self._pos = (self._pos + 1) % self.seq_len
-        self._count[self._started] += 1
-        self._since_held = np.where(held & self._started, 0, np.minimum(self._since_held + 1, self.seq_len))
-        self._age += 1
+        self._started |= valid_sel
+        rows = np.arange(self.n_streams)
+        self._history[rows[sel], self._pos[sel]] = feats[sel]
+        self._pos[sel] = (self._pos[sel] + 1) % self.seq_len
+        self._count[self._started & sel] += 1
+        self._since_held = np.where(
+            sel, np.where(held & self._started, 0, np.minimum(self._since_held + 1, self.seq_len)), self._since_held
+        )
+        self._age[sel] += 1
 
         warm = self.warm
         due = (self._count - self.seq_len + self._phase) % self.refresh_period == 0
-        need = warm & (~self._has_forecast | due)
-        degraded = self._since_held < self.seq_len
+        need = sel & warm & (~self._has_forecast | due)
+        degraded = (self._since_held < self.seq_len) | self._fc_failed
         if need.any():
             idx = np.flatnonzero(need)
-            order = (self._pos + np.arange(self.seq_len)) % self.seq_len
-            fc = self.forecaster.forecast(self._history[idx][:, order])
+            fc = self.forecaster.forecast(self._ordered(idx))
             mean = np.asarray(fc.mean, dtype=np.float64)
             std = np.asarray(fc.std, dtype=np.float64)
             ok = np.isfinite(mean).all(axis=(1, 2)) & np.isfinite(std).all(axis=(1, 2))
             self._fc_mean[idx[ok]] = mean[ok]
             self._fc_std[idx[ok]] = std[ok]
             self._has_forecast[idx] = ok
+            self._fc_failed[idx] = ~ok
             self._age[idx] = 0
-            degraded[idx[~ok]] = True
+            degraded[idx] = (self._since_held[idx] < self.seq_len) | ~ok
             self.n_forecasts += len(idx)
         use = warm & self._has_forecast
         h = np.minimum(self.horizon_index + self._age, self.pred_len - 1)
-        rows = np.arange(self.n_streams)
         out_mean = np.where(use[:, None], self._fc_mean[rows, h], self._fallback_mean)
         out_std = np.where(use[:, None], self._fc_std[rows, h], self._fallback_std)
         out_std = np.where(degraded[:, None], out_std * self.invalid_std_factor, out_std)
+        self._last_valid = np.where(sel, valid, self._last_valid)
+        valid = self._last_valid.copy()
         result = OnlineEstimate(out_mean, out_std, warm.copy(), valid, degraded, need, self.t_delay_s)
         self._last_use = use
         self._last_degraded = degraded
@@ -223,6 +236,11 @@ class StreamingEstimator:
             result = OnlineEstimate(out_mean[0], out_std[0], np.array(warm[0]), np.array(valid[0]),
                                     np.array(degraded[0]), np.array(need[0]), self.t_delay_s)
         return result
+
+    def _ordered(self, idx: np.ndarray) -> np.ndarray:
+        """(len(idx), L, 5n) the histories of streams ``idx``, oldest row first."""
+        order = (self._pos[idx, None] + np.arange(self.seq_len)[None, :]) % self.seq_len
+        return self._history[idx[:, None], order]
 
     def horizon_estimate(self, horizons_s) -> tuple[np.ndarray, np.ndarray]:
         """Mean and std at several horizons from the state of the last :meth:`update` (same fallbacks and flags).
@@ -267,11 +285,9 @@ class StreamingEstimator:
         if idx.size:
             L, n = self.seq_len, self.n_joints
             # sample index (since the reset) stored at each ring position; negative = not written since the reset
-            back = (self._pos - 1 - np.arange(L)) % L  # position of the j-th newest row
-            k = self._count[idx, None] - 1 - np.arange(L)[None, :]  # (S_sel, L)
+            back = (self._pos[idx, None] - 1 - np.arange(L)[None, :]) % L  # (S_sel, L) ring slot of the j-th newest
+            k = self._count[idx, None] - 1 - np.arange(L)[None, :]  # its sample index since the reset
             step = self.features.u_step_response(int(k.max()) + 1)
             corr = np.where(k >= 0, step[np.maximum(k, 0)], 0.0)  # (S_sel, L)
-            rows = self._history[idx]  # (S_sel, L, 5n) copy
-            rows[:, back, 3 * n:4 * n] -= corr[:, :, None] * delta[idx][:, None, :]
-            self._history[idx] = rows
+            self._history[idx[:, None], back, 3 * n:4 * n] -= corr[:, :, None] * delta[idx][:, None, :]
         self._has_forecast[mask] = False

@@ -603,16 +603,24 @@ class CausalInputFilter:
             self._zi[:, idx, :, n:] -= z.transpose(1, 0, 2)[..., None] * delta[idx][None, :, None, :]
         return delta
 
-    def update(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Consume the next block of raw samples of every stream and return their features.
+    _STATE = ("_zi", "_history", "_q0", "_u_offset", "_fresh", "_n_seen")
+
+    def update(self, q: np.ndarray, u: np.ndarray, streams: Any = None) -> np.ndarray:
+        """Consume the next block of raw samples of every stream (or of the selected ones) and return their features.
 
         Args:
             q: (B, M, n) raw joint positions [rad] for M >= 1 consecutive samples, or (B, n) for one sample.
             u: actuation signal of the same shape as ``q`` (Pa).
+            streams: None (all streams) or indices / a (B,) bool mask: only these streams consume their rows of
+                ``q``/``u``; the others keep their state and get zero feature rows.
 
         Returns:
             (B, M, 5n) float64 features, or (B, 5n) for single-sample input.
         """
+        if streams is not None:
+            mask = self.stream_mask(streams)
+            if not mask.all():
+                return self._update_subset(np.flatnonzero(mask), q, u)
         q_arr = np.asarray(q, dtype=np.float64)
         u_arr = np.asarray(u, dtype=np.float64)
         single = q_arr.ndim == 2
@@ -647,6 +655,27 @@ class CausalInputFilter:
             axis=2,
         )
         return features[:, 0, :] if single else features
+
+    def _update_subset(self, idx: np.ndarray, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`update` of the streams ``idx`` only (the state of the others is untouched)."""
+        q_arr, u_arr = np.asarray(q, dtype=np.float64), np.asarray(u, dtype=np.float64)
+        if q_arr.ndim not in (2, 3) or q_arr.shape[0] != self.n_streams or u_arr.shape != q_arr.shape:
+            raise ValueError(f"CausalInputFilter.update: q and u must have shape ({self.n_streams}, [M,] "
+                             f"{self.n_joints}), got {q_arr.shape} and {u_arr.shape}")
+        out = np.zeros((*q_arr.shape[:-1], self.n_features))
+        if idx.size == 0:
+            return out
+        sub = object.__new__(CausalInputFilter)
+        sub.__dict__.update(self.__dict__)
+        sub.n_streams = int(idx.size)
+        sub._zi = self._zi[:, idx]
+        for name in self._STATE[1:]:
+            setattr(sub, name, getattr(self, name)[idx])
+        out[idx] = sub.update(q_arr[idx], u_arr[idx])
+        self._zi[:, idx] = sub._zi
+        for name in self._STATE[1:]:
+            getattr(self, name)[idx] = getattr(sub, name)
+        return out
 
 
 # ----------------------------------------------------------------------------------------------------------------

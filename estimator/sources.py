@@ -51,6 +51,7 @@ __all__ = [
     "make_source",
     "register_source",
     "source_names",
+    "supports_stream_ids",
 ]
 
 #: (6,) prior std of the offset-free base-frame wrench, N (fx, fy, fz) and Nm (mx, my, mz): the spread a source
@@ -88,8 +89,27 @@ class WrenchSource(Protocol):
         ...
 
     def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None) -> WrenchEstimate:
-        """One sample per stream: q (S, n) rad, u (S, n) actuation (Pa), measurement (S, 6) raw base-frame F/T."""
+        """One sample per stream: q (S, n) rad, u (S, n) actuation (Pa), measurement (S, 6) raw base-frame F/T.
+
+        Optional extension (the built-in sources have it): a keyword ``stream_ids`` (None = all; indices or an (S,)
+        bool mask) makes only the selected streams consume their row; the others are unchanged and their rows of
+        the result repeat their last estimate. The vectorised wrappers use it to feed the first observation of an
+        env that was just reset; see :func:`supports_stream_ids`.
+        """
         ...
+
+
+def supports_stream_ids(source: Any) -> bool:
+    """True when ``source.update`` accepts the optional ``stream_ids`` keyword (see :class:`WrenchSource`)."""
+    import inspect
+
+    if isinstance(source, GuardedSource):
+        return True
+    try:
+        params = inspect.signature(source.update).parameters
+    except (TypeError, ValueError):
+        return False
+    return "stream_ids" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -164,24 +184,25 @@ class _OffsetWindow:
         self.started[mask] = False
         self.final[mask] = final
 
-    def step(self, x: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Account one sample; returns (first, completing, collecting): streams whose first sample this is, whose
-        window completes with this sample, and which are still inside their window (this sample included)."""
+    def step(self, x: np.ndarray, valid: np.ndarray, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Account one sample of the streams ``sel``; returns (first, completing, collecting): streams whose first
+        sample this is, whose window completes with it, and which are inside their window (this sample included)."""
+        valid = valid & sel
         first = valid & ~self.started
         self.started |= valid
-        inside = self.started & ~self.final & (self.ticks <= self.n_static)
+        inside = sel & self.started & ~self.final & (self.ticks <= self.n_static)
         add = inside & valid
         self.sum[add] += x[add]
         self.count[add] += 1
-        completing = self.started & ~self.final & (self.ticks >= self.n_static)
+        completing = sel & self.started & ~self.final & (self.ticks >= self.n_static)
         return first, completing, inside
 
     def mean(self) -> np.ndarray:
         return self.sum / np.maximum(self.count, 1)[:, None]
 
-    def advance(self, completing: np.ndarray) -> None:
+    def advance(self, completing: np.ndarray, sel: np.ndarray) -> None:
         self.final |= completing
-        self.ticks[self.started] += 1
+        self.ticks[self.started & sel] += 1
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -311,21 +332,24 @@ class FDNSource:
         self.estimator.reset(mask, u_offset=u_offset)
         self._offset.reset(mask, final=not self.auto_offset or u_offset is not None)
 
-    def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None) -> WrenchEstimate:
-        """One (q, u) sample per stream -> the FDN forecast at every horizon (see the class docstring)."""
+    def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None,
+               stream_ids: Any = None) -> WrenchEstimate:
+        """One (q, u) sample per stream -> the FDN forecast at every horizon (see the class docstring);
+        ``stream_ids``: only these streams consume their row (see :class:`WrenchSource`)."""
         s, n = self.n_streams, self.n_joints
         q_arr, ok_q = _rows(q, s, n, "q", "FDNSource.update")
         u_arr, ok_u = _rows(u, s, n, "u", "FDNSource.update")
+        sel = _stream_mask(stream_ids, s, "FDNSource.update")
         ok = ok_q & ok_u
         win = self._offset
-        first, completing, _ = win.step(u_arr, ok)
+        first, completing, _ = win.step(u_arr, ok, sel)
         if first.any() and (first & ~win.final).any():  # provisional offset: the stream's first sample
-            sel = first & ~win.final
-            self.estimator.rebase_u_offset(u_arr[sel], sel)
+            fresh = first & ~win.final
+            self.estimator.rebase_u_offset(u_arr[fresh], fresh)
         if completing.any():  # the window's mean (this sample included), applied as if used from the start
             self.estimator.rebase_u_offset(win.mean()[completing], completing)
-        result = self.estimator.update(q_arr, u_arr)
-        win.advance(completing)
+        result = self.estimator.update(q_arr, u_arr, stream_ids=None if sel.all() else sel)
+        win.advance(completing, sel)
         mean, std = self.estimator.horizon_estimate(self.horizons_s)
         warm = self.warm
         valid = warm & np.asarray(result.valid, dtype=bool) & self.estimator.usable
@@ -361,7 +385,7 @@ class SensorSource:
         static_s: offset window, s [3.0].
         delay_s: transport delay, s, rounded to samples [0].
         noise_std: std of added white Gaussian noise, N / Nm; a scalar or (6,) [0]. Also the reported ``std``.
-        seed: seed of the per-stream noise generators (stream i uses ``SeedSequence(seed).spawn``'s i-th child;
+        seed: seed of the per-stream noise generators (stream i uses ``seed + i``; None = fresh entropy;
             ``reset(..., seed=k)`` reseeds the reset streams).
         fs_hz: sample rate, Hz [100].
     """
@@ -393,62 +417,68 @@ class SensorSource:
         self._offset = _OffsetWindow(s, 6, int(round(self.static_s * self.fs_hz)))
         self._buffer = np.zeros((s, self.delay_samples + 1, 6))  # raw base-frame readings, ring
         self._buffer_ok = np.zeros((s, self.delay_samples + 1), dtype=bool)
-        self._pos = 0
+        self._pos = np.zeros(s, dtype=np.int64)
         self._last = np.zeros((s, 6))
-        self._has_last = np.zeros(s, dtype=bool)
-        self._rngs = [np.random.default_rng(c) for c in np.random.SeedSequence(seed).spawn(s)]
-        self.reset()
+        h = len(self.horizons_s)
+        self._mean = np.zeros((s, h, 6))  # last estimate per stream
+        self._std = np.broadcast_to(PRIOR_STD, (s, h, 6)).copy()
+        self._valid = np.zeros(s, dtype=bool)
+        self._warm = np.zeros(s, dtype=bool)
+        self._rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(s)]
+        self.reset(seed=seed)
 
     def reset(self, stream_ids: Any = None, seed: int | Sequence[int] | None = None, **kwargs: Any) -> None:
-        """Forget the selected streams; ``seed`` (int for all selected, or one per selected stream) reseeds their
-        noise generators (an int ``k`` gives stream ``i`` the i-th child of ``SeedSequence(k)``)."""
+        """Forget the selected streams; ``seed`` reseeds their noise generators: an int ``k`` gives the selected
+        streams, in order, ``k, k + 1, ...`` (like SB3's ``VecEnv.seed``), a sequence gives one seed per stream."""
         mask = _stream_mask(stream_ids, self.n_streams, f"{type(self).__name__}.reset")
         self._offset.reset(mask)
         self._buffer[mask] = 0.0
         self._buffer_ok[mask] = False
+        self._pos[mask] = 0
         self._last[mask] = 0.0
-        self._has_last[mask] = False
+        self._mean[mask] = 0.0
+        self._std[mask] = PRIOR_STD
+        self._valid[mask] = False
+        self._warm[mask] = False
         if seed is not None:
             idx = np.flatnonzero(mask)
-            if np.ndim(seed) == 0:
-                children = np.random.SeedSequence(int(seed)).spawn(self.n_streams)
-                seeds = [children[i] for i in idx]
-            else:
-                seeds = [np.random.SeedSequence(int(k)) for k in seed]
-                if len(seeds) != idx.size:
-                    raise ValueError(f"{type(self).__name__}.reset: {len(seeds)} seeds for {idx.size} streams")
-            for i, ss in zip(idx, seeds, strict=True):
-                self._rngs[i] = np.random.default_rng(ss)
+            seeds = [int(seed) + j for j in range(idx.size)] if np.ndim(seed) == 0 else [int(k) for k in seed]
+            if len(seeds) != idx.size:
+                raise ValueError(f"{type(self).__name__}.reset: {len(seeds)} seeds for {idx.size} streams")
+            for i, k in zip(idx, seeds, strict=True):
+                self._rngs[i] = np.random.default_rng(k)
 
-    def update(self, q: np.ndarray | None, u: np.ndarray | None, measurement: np.ndarray | None = None
-               ) -> WrenchEstimate:
-        """One raw base-frame reading per stream (``measurement`` (S, 6); None or non-finite rows = missing)."""
+    def update(self, q: np.ndarray | None, u: np.ndarray | None, measurement: np.ndarray | None = None,
+               stream_ids: Any = None) -> WrenchEstimate:
+        """One raw base-frame reading per stream (``measurement`` (S, 6); None or non-finite rows = missing);
+        ``stream_ids``: only these streams consume their row (see :class:`WrenchSource`)."""
         s = self.n_streams
         meas, ok = _rows(measurement, s, 6, "measurement", f"{type(self).__name__}.update")
+        sel = _stream_mask(stream_ids, s, f"{type(self).__name__}.update")
+        idx = np.flatnonzero(sel)
         win = self._offset
-        _, completing, _ = win.step(meas, ok)
+        _, completing, _ = win.step(meas, ok, sel)
+        ok_sel = ok & sel
         held = np.where(ok[:, None], meas, self._last)
-        self._last[ok] = meas[ok]
-        self._has_last |= ok
-        self._buffer[:, self._pos] = held
-        self._buffer_ok[:, self._pos] = ok
-        out_pos = (self._pos - self.delay_samples) % (self.delay_samples + 1)
-        self._pos = (self._pos + 1) % (self.delay_samples + 1)
-        delayed = self._buffer[:, out_pos]
-        delayed_ok = self._buffer_ok[:, out_pos]
-        offset = win.mean()
-        ticks = win.ticks.copy()  # sample index of this reading since the stream started
-        win.advance(completing)
-        value = delayed - offset
-        noise = self.noise_std.any()
-        if noise:
-            value = value + np.stack([rng.normal(0.0, 1.0, 6) for rng in self._rngs]) * self.noise_std
-        warm = win.final & (ticks >= self.delay_samples) & win.started
-        valid = warm & delayed_ok
-        h = len(self.horizons_s)
-        mean = np.repeat(np.where(warm[:, None], value, 0.0)[:, None, :], h, axis=1)
-        std = np.where(warm[:, None, None], np.broadcast_to(self.noise_std, (s, h, 6)), PRIOR_STD)
-        return WrenchEstimate(mean, np.array(std, dtype=np.float64), valid, warm)
+        self._last[ok_sel] = meas[ok_sel]
+        pos = self._pos[idx]
+        self._buffer[idx, pos] = held[idx]
+        self._buffer_ok[idx, pos] = ok[idx]
+        out_pos = (pos - self.delay_samples) % (self.delay_samples + 1)
+        self._pos[idx] = (pos + 1) % (self.delay_samples + 1)
+        delayed = self._buffer[idx, out_pos]
+        delayed_ok = self._buffer_ok[idx, out_pos]
+        ticks = win.ticks[idx]  # sample index of this reading since the stream started
+        win.advance(completing, sel)
+        value = delayed - win.mean()[idx]
+        if self.noise_std.any():
+            value = value + np.stack([self._rngs[i].normal(0.0, 1.0, 6) for i in idx]) * self.noise_std
+        warm = win.final[idx] & (ticks >= self.delay_samples) & win.started[idx]
+        self._mean[idx] = np.where(warm[:, None], value, 0.0)[:, None, :]
+        self._std[idx] = np.where(warm[:, None, None], self.noise_std, PRIOR_STD)
+        self._valid[idx] = warm & delayed_ok
+        self._warm[idx] = warm
+        return WrenchEstimate(self._mean.copy(), self._std.copy(), self._valid.copy(), self._warm.copy())
 
 
 class DelayedSensorSource(SensorSource):
@@ -476,7 +506,9 @@ class NoneSource:
         """Nothing to forget (the stream ids are checked)."""
         _stream_mask(stream_ids, self.n_streams, "NoneSource.reset")
 
-    def update(self, q: Any = None, u: Any = None, measurement: Any = None) -> WrenchEstimate:
+    def update(self, q: Any = None, u: Any = None, measurement: Any = None, stream_ids: Any = None
+               ) -> WrenchEstimate:
+        _stream_mask(stream_ids, self.n_streams, "NoneSource.update")
         s, h = self.n_streams, len(self.horizons_s)
         flags = np.zeros(s, dtype=bool)
         return WrenchEstimate(np.zeros((s, h, 6)), np.broadcast_to(self.prior_std, (s, h, 6)).copy(), flags,
@@ -516,6 +548,9 @@ class GuardedSource:
         self._good_mean = np.zeros((s, h, 6))
         self._good_std = np.broadcast_to(self.prior_std, (s, h, 6)).copy()
         self._has_good = np.zeros(s, dtype=bool)
+        self._out_mean, self._out_std = np.zeros((s, h, 6)), self._good_std.copy()  # last returned estimate
+        self._out_valid, self._out_warm = np.zeros(s, dtype=bool), np.zeros(s, dtype=bool)
+        self._inner_masks = supports_stream_ids(source)
         self.n_failures = 0
         self.last_error: str | None = None
         self._warned = False
@@ -534,6 +569,8 @@ class GuardedSource:
         self._good_mean[mask] = 0.0
         self._good_std[mask] = self.prior_std
         self._has_good[mask] = False
+        self._out_mean[mask], self._out_std[mask] = 0.0, self.prior_std
+        self._out_valid[mask], self._out_warm[mask] = False, False
         try:
             self.source.reset(stream_ids, **kwargs)
         except Exception as exc:  # noqa: BLE001 - the guard's purpose
@@ -546,10 +583,25 @@ class GuardedSource:
         mean[held] = self._good_mean[held]
         std[held] = self._good_std[held] * self.std_inflation
 
-    def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None) -> WrenchEstimate:
+    def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None,
+               stream_ids: Any = None) -> WrenchEstimate:
+        """The wrapped source's estimate, made safe (see the class docstring).
+
+        ``stream_ids`` (None = all) is passed on when the source supports it (:func:`supports_stream_ids`);
+        otherwise the selected streams are not fed and get the cold fallback (valid False), the others repeat
+        their last estimate.
+        """
         s, h = self.n_streams, len(self.horizons_s)
+        sel = _stream_mask(stream_ids, s, "GuardedSource.update")
+        part = not sel.all()
+        if part and not self._inner_masks:
+            mean, std = self._out_mean.copy(), self._out_std.copy()
+            mean[sel], std[sel] = 0.0, self.prior_std
+            valid, warm = self._out_valid & ~sel, self._out_warm & ~sel
+            return self._remember(WrenchEstimate(mean, std, valid, warm))
         try:
-            est = self.source.update(q, u, measurement)
+            est = self.source.update(q, u, measurement, stream_ids=stream_ids) if part else \
+                self.source.update(q, u, measurement)
             mean = np.array(est.mean, dtype=np.float64)
             std = np.array(est.std, dtype=np.float64)
             valid = np.array(est.valid, dtype=bool).reshape(-1)
@@ -559,20 +611,24 @@ class GuardedSource:
                                  f"{warm.shape}; expected ({s}, {h}, 6), ({s}, {h}, 6), ({s},), ({s},)")
         except Exception as exc:  # noqa: BLE001 - the guard's purpose
             self._fail(f"update raised {type(exc).__name__}: {exc}")
-            bad = np.ones(s, dtype=bool)
-            mean, std = np.zeros((s, h, 6)), np.zeros((s, h, 6))
-            self._fallback(bad, mean, std)
-            return WrenchEstimate(mean, std, ~bad, np.zeros(s, dtype=bool))
+            mean, std = self._out_mean.copy(), self._out_std.copy()
+            self._fallback(sel, mean, std)
+            return self._remember(WrenchEstimate(mean, std, self._out_valid & ~sel, self._out_warm & ~sel))
         bad = ~(np.isfinite(mean).all(axis=(1, 2)) & np.isfinite(std).all(axis=(1, 2)) & (std >= 0).all(axis=(1, 2)))
         if bad.any():
             self._fail(f"non-finite or negative values in streams {np.flatnonzero(bad).tolist()}")
             self._fallback(bad, mean, std)
             valid = valid & ~bad
-        good = valid & ~bad
+        good = valid & ~bad & sel
         self._good_mean[good] = mean[good]
         self._good_std[good] = std[good]
         self._has_good |= good
-        return WrenchEstimate(mean, std, valid, warm)
+        return self._remember(WrenchEstimate(mean, std, valid, warm))
+
+    def _remember(self, est: WrenchEstimate) -> WrenchEstimate:
+        self._out_mean, self._out_std = est.mean.copy(), est.std.copy()
+        self._out_valid, self._out_warm = est.valid.copy(), est.warm.copy()
+        return est
 
     def __getattr__(self, name: str) -> Any:
         if name == "source":

@@ -176,3 +176,23 @@ def test_rebased_u_offset_reproduces_the_offline_features_and_forecasts(setup) -
     mean, std = est.horizon_estimate((0.1, 0.5))
     assert mean.shape == (2, 2, 6) and std.shape == (2, 2, 6)
     np.testing.assert_allclose(mean[:, 0], b.mean)
+
+
+def test_masked_update_leaves_the_other_streams_untouched(setup) -> None:
+    episodes, prepared, fc = setup
+    offs = np.stack([p.u_offset for p in prepared[:2]])
+    both = StreamingEstimator(fc, n_streams=2, refresh_period=3, stagger=True, u_offset=offs)
+    singles = [StreamingEstimator(fc, refresh_period=3, u_offset=o) for o in offs]
+    singles[1]._phase[:] = 1  # stream 1's stagger phase
+    lag = 37  # stream 1 starts 37 ticks late: it consumes only when selected
+    for i in range(N):
+        q = np.stack([episodes[0].q[i], episodes[1].q[max(i - lag, 0)]])
+        u = np.stack([episodes[0].u[i], episodes[1].u[max(i - lag, 0)]])
+        r = both.update(q, u, stream_ids=None if i >= lag else [0])
+        a = singles[0].update(q[0], u[0])
+        np.testing.assert_allclose(r.mean[0], a.mean, rtol=1e-6, atol=1e-5)  # batched float32 forward
+        if i >= lag:
+            b = singles[1].update(q[1], u[1])
+            np.testing.assert_allclose(r.mean[1], b.mean, rtol=1e-6, atol=1e-5)
+            assert r.warm[1] == b.warm and r.valid[1] == b.valid
+    np.testing.assert_allclose(both.history()[1], singles[1].history()[0], rtol=1e-12)

@@ -27,6 +27,7 @@ from estimator.sources import (
     make_source,
     register_source,
     source_names,
+    supports_stream_ids,
 )
 from estimator.testing import synthetic_episode, tiny_fdn_checkpoint
 
@@ -253,3 +254,37 @@ def test_sources_survive_pickle_and_deepcopy_mid_stream(name: str, forecaster, e
         got = _feed(clone, ep, range(150, 220))
         np.testing.assert_array_equal(got[-1].mean, ref[-1].mean)
         assert got[-1].valid[0] == ref[-1].valid[0]
+
+
+@pytest.mark.parametrize("name", ["fdn", "sensor"])
+def test_masked_update_feeds_only_the_selected_streams(name: str, forecaster, episodes) -> None:
+    kw = {"forecaster": forecaster, "static_s": 1.0} if name == "fdn" else {"noise_std": 1.0, "seed": 5,
+                                                                            "static_s": 1.0}
+    both = make_source(name, n_streams=2, **kw)
+    single = make_source(name, n_streams=1, **(kw | ({"seed": 6} if name == "sensor" else {})))
+    ep, lag = episodes[0], 23
+    base = wrench_sensor_to_base(ep.wrench_raw, ep.sensor_rotation)
+    r = None
+    for i in range(N):
+        j = max(i - lag, 0)
+        q, u, m = np.stack([ep.q[i], ep.q[j]]), np.stack([ep.u[i], ep.u[j]]), np.stack([base[i], base[j]])
+        prev = r
+        r = both.update(q, u, m, stream_ids=None if i >= lag else [0])
+        if i < lag and prev is not None:
+            np.testing.assert_array_equal(r.mean[1], prev.mean[1])  # not fed: its last estimate
+        if i >= lag:
+            s1 = single.update(q[1:], u[1:], m[1:])
+            np.testing.assert_allclose(r.mean[1], s1.mean[0], rtol=1e-6, atol=1e-5)
+            assert r.valid[1] == s1.valid[0] and r.warm[1] == s1.warm[0]
+    assert r.valid.all()
+
+
+def test_guard_without_stream_ids_support_gives_the_cold_fallback() -> None:
+    inner = _Broken("none")
+    assert not supports_stream_ids(inner) and supports_stream_ids(SensorSource())
+    guarded = GuardedSource(inner)
+    guarded.update(np.zeros((2, 6)), np.zeros((2, 6)))
+    est = guarded.update(np.zeros((2, 6)), np.zeros((2, 6)), stream_ids=[1])
+    assert inner.calls == 1  # the source was not called
+    assert est.valid.tolist() == [True, False] and (est.mean[0] == 1.0).all() and (est.mean[1] == 0).all()
+    np.testing.assert_array_equal(est.std[1, 0], PRIOR_STD)
