@@ -1,0 +1,603 @@
+"""Closed-loop evaluation of wrench estimators: the impedance controller with every wrench source, on
+``fdn_env/ForceGrinding-v0`` (``fdn closed-loop``).
+
+One **row** is a (name, controller, wrench source) pair; each is run over the same seeded episodes of both sessions
+(seed ``k`` of session ``s`` draws the same set-point, material and feed for every row):
+
+================  =================================================================================
+row               controller ← source
+================  =================================================================================
+``sensor``        impedance ← true F/T sensor (offset-free, base frame; privileged)
+``delayed``       impedance ← the sensor delayed by 100 ms
+``fdn``           impedance ← FDN delay-compensated forecast (``estimator.sources.FDNSource``)
+``fused``         impedance ← Kalman fusion of FDN and the model observer (:mod:`policies.fusion`)
+``observer``      impedance ← model-based observer only (:mod:`policies.observer`)
+``<name>``        impedance ← any other registered source (``estimator.sources.register_source``), e.g. a baseline
+``open_loop``     scripted infeed to a fixed depth, no force feedback (:class:`policies.impedance.OpenLoopFeed`)
+``rl:<file>``     a trained SB3 policy (``--policies DIR``) with its wrench source
+================  =================================================================================
+
+Per tick the harness feeds ``(q, Δp, F/T in base)`` of the env to the row's source, writes ``wrench_mean``,
+``wrench_std``, ``wrench_valid`` into the observation (the keys of the wrench-observation wrappers) and asks the
+policy for an action (``predict``). Optional **dropout** (``--dropout-at S --dropout-s 0.5``): the estimator's
+input is NaN for that window (``--dropout-mode nan``), missing (``missing``: the source is not called and its last
+output held, flagged invalid) or the estimator raises (``raise``) — the fused row then coasts on the observer.
+
+Results: ``<out>/episodes/<row>__<session>__<seed>.json`` (one atomic file per row × episode: metrics, NIS,
+timing; the traces in a sibling ``.npz``), so an interrupted run resumes where it stopped; ``<out>/config.json``
+(arguments, code version, git commit); ``<out>/closed_loop.md`` / ``.csv`` (mean ± std per row and session);
+``<out>/figures/*.png`` (true normal force, each source's estimate with its ±3σ band, the set-point).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from policies.force_metrics import METRIC_DESCRIPTIONS, METRIC_KEYS, episode_force_metrics
+
+__all__ = [
+    "ClosedLoopConfig", "Row", "DEFAULT_ROWS", "run_episode", "build_rows", "run_closed_loop", "summarise_rows",
+    "format_table", "metric_legend", "plot_traces", "code_version", "TABLE_COLUMNS",
+]
+
+DEFAULT_ROWS = ("sensor", "delayed", "fdn", "fused", "observer", "open_loop")
+TABLE_COLUMNS = (*METRIC_KEYS, "nis_per_dof", "wall_per_sim")
+_EXTRA_DESCRIPTIONS = {
+    "nis_per_dof": ("-", "mean NIS / measurement dof of the fused Kalman filter (1 = consistent)", "closer to 1"),
+    "wall_per_sim": ("-", "episode wall time / simulated time (controller + estimator + physics)", "lower is better"),
+}
+
+
+@dataclass
+class ClosedLoopConfig:
+    """Settings of one ``fdn closed-loop`` run.
+
+    Attributes:
+        rows: row names (see the module docstring).
+        sessions: sessions to run; ``episodes`` seeds each (seeds ``seed0 .. seed0 + episodes - 1``).
+        episodes: episodes per session.  seed0: first seed.
+        episode_seconds: feed phase per episode, s (None: the env's default).
+        checkpoint: FDN checkpoint (path or "default").
+        fdn_horizon_s: FDN forecast horizon used by the controller and the fusion, s.
+        policies_dir: directory of trained SB3 policies (``*.zip``) to add as rows, or None.
+        dropout_at_s, dropout_s, dropout_mode: estimator dropout window (None: none), s, s, nan|missing|raise.
+        gains: impedance gain overrides (fields of ``ImpedanceGains``).
+        env_kwargs: ``gym.make`` overrides of ``fdn_env/ForceGrinding-v0``.
+        figure_episodes: how many episodes per session get a trace figure.
+    """
+
+    rows: tuple[str, ...] = DEFAULT_ROWS
+    sessions: tuple[str, ...] = ("soft", "stiff")
+    episodes: int = 10
+    seed0: int = 0
+    episode_seconds: float | None = None
+    checkpoint: str = "default"
+    fdn_horizon_s: float = 0.1
+    policies_dir: str | None = None
+    dropout_at_s: float | None = None
+    dropout_s: float = 0.5
+    dropout_mode: str = "nan"
+    gains: dict[str, Any] = field(default_factory=dict)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    figure_episodes: int = 1
+
+    def __post_init__(self) -> None:
+        if int(self.episodes) != self.episodes or self.episodes < 1:
+            raise ValueError(f"ClosedLoopConfig.episodes must be a positive integer, got {self.episodes!r}")
+        if self.dropout_mode not in ("nan", "missing", "raise"):
+            raise ValueError(f"ClosedLoopConfig.dropout_mode must be nan, missing or raise, got {self.dropout_mode!r}")
+        for s in self.sessions:
+            if s not in ("soft", "stiff"):
+                raise ValueError(f"ClosedLoopConfig.sessions: {s!r} is not 'soft' or 'stiff'")
+        self.rows = tuple(self.rows)
+        self.sessions = tuple(self.sessions)
+
+
+@dataclass
+class Row:
+    """One row of the comparison: a policy factory and a source factory (None: no wrench observation needed)."""
+
+    name: str
+    make_policy: Callable[[Any], Any]
+    make_source: Callable[[Any], Any] | None
+    kind: str = "impedance"
+    obs_transform: Callable[[dict], Any] | None = None
+
+
+class _Dropout:
+    """Wraps a source; inside [t0, t0 + duration) its input is NaN, missing (held, invalid) or it raises."""
+
+    def __init__(self, source: Any, t0: float, duration: float, mode: str, dt: float):
+        self.source = source
+        self.n_streams = source.n_streams
+        self.horizons_s = tuple(source.horizons_s)
+        self.privileged = bool(getattr(source, "privileged", False))
+        self.k0 = int(round(t0 / dt))
+        self.k1 = self.k0 + max(int(round(duration / dt)), 1)
+        self.mode = mode
+        self.k = 0
+        self._last = None
+
+    def reset(self, stream_ids: Any = None, **kwargs: Any) -> None:
+        self.k = 0
+        self._last = None
+        self.source.reset(stream_ids, **kwargs)
+
+    def update(self, q, u, measurement=None):
+        k = self.k
+        self.k += 1
+        inside = self.k0 <= k < self.k1
+        if inside and self.mode == "raise":
+            raise RuntimeError("injected estimator failure (dropout test)")
+        if inside and self.mode == "missing" and self._last is not None:
+            est = self._last
+            return type(est)(est.mean.copy(), est.std.copy(), np.zeros_like(est.valid), est.warm.copy())
+        if inside:
+            q = np.full_like(np.asarray(q, dtype=np.float64), np.nan)
+            u = np.full_like(np.asarray(u, dtype=np.float64), np.nan)
+            measurement = None if measurement is None else np.full_like(np.asarray(measurement, float), np.nan)
+        est = self.source.update(q, u, measurement)
+        self._last = est
+        return est
+
+    def __getattr__(self, name: str) -> Any:  # nis_log, consistency, ... of the wrapped source
+        if name == "source":
+            raise AttributeError(name)
+        return getattr(self.source, name)
+
+
+def _augment(obs: dict, est: Any) -> dict:
+    """``obs`` plus the wrench-observation keys of stream 0 of ``est`` (float32, flattened (H·6,))."""
+    out = dict(obs)
+    out["wrench_mean"] = np.asarray(est.mean[0], dtype=np.float32).reshape(-1)
+    out["wrench_std"] = np.asarray(est.std[0], dtype=np.float32).reshape(-1)
+    out["wrench_valid"] = np.array([1.0 if bool(est.valid[0]) else 0.0], dtype=np.float32)
+    return out
+
+
+def run_episode(env: Any, policy: Any, source: Any | None, seed: int, options: dict | None = None,
+                obs_transform: Callable[[dict], Any] | None = None) -> dict[str, Any]:
+    """Run one seeded episode of ``policy`` (fed by ``source``; None: plain observations) on ``env``.
+
+    Returns:
+        dict with ``metrics`` (contract §5 + ``nis_*`` when the source logs NIS + timing) and ``traces``
+        (per tick: ``t``, ``normal_force``, ``setpoint``, ``estimate``, ``estimate_std``, ``valid``, ``action``,
+        ``contact``, arrays).
+    """
+    from fdn_env.envs.force_grinding_env import normal_force
+
+    if hasattr(policy, "reset"):
+        policy.reset()
+    if source is not None:
+        source.reset(None)
+        nis_start = len(getattr(source, "nis_log", []))
+    obs, info = env.reset(seed=int(seed), options=options)
+    base = env.unwrapped
+    dt = float(base.dt)
+    tr: dict[str, list] = {k: [] for k in ("t", "normal_force", "setpoint", "estimate", "estimate_std", "valid",
+                                           "action", "contact", "depth_error")}
+    fn, sp, contact, depth_err = [], [], [], []
+    episode_start = np.ones(1, dtype=bool)
+    state = None
+    total = 0.0
+    t_est = t_pol = 0.0
+    t_wall = time.perf_counter()
+    steps = 0
+    while True:
+        if source is not None:
+            t0 = time.perf_counter()
+            est = source.update(obs["q"][None].astype(np.float64), obs["dp"][None].astype(np.float64),
+                                np.asarray(info["ft_base"], dtype=np.float64)[None])
+            t_est += time.perf_counter() - t0
+            pobs = _augment(obs, est)
+            w_mean, w_std, w_valid = est.mean[0, 0], est.std[0, 0], bool(est.valid[0])
+        else:
+            pobs = obs
+            w_mean, w_std, w_valid = np.full(6, np.nan), np.full(6, np.nan), False
+        t0 = time.perf_counter()
+        action, state = policy.predict(obs_transform(pobs) if obs_transform else pobs, state=state,
+                                       episode_start=episode_start, deterministic=True)
+        t_pol += time.perf_counter() - t0
+        episode_start = np.zeros(1, dtype=bool)
+        obs, reward, terminated, truncated, info = env.step(np.asarray(action, dtype=np.float32).reshape(1))
+        steps += 1
+        total += float(reward)
+        tr["t"].append(info["t"])
+        tr["normal_force"].append(info["normal_force"])
+        tr["setpoint"].append(info["force_setpoint"])
+        tr["estimate"].append(normal_force(w_mean) if np.all(np.isfinite(w_mean)) else np.nan)
+        tr["estimate_std"].append(float(w_std[2]))
+        tr["valid"].append(w_valid)
+        tr["action"].append(float(np.asarray(action).reshape(-1)[0]))
+        tr["contact"].append(bool(info["contact"]))
+        tr["depth_error"].append(float(info["depth_error"]))
+        if not info.get("static", False):
+            fn.append(info["normal_force"])
+            sp.append(info["force_setpoint"])
+            contact.append(info["contact"])
+            depth_err.append(info["depth_error"])
+        if terminated or truncated:
+            break
+    wall = time.perf_counter() - t_wall
+    metrics = episode_force_metrics(np.asarray(fn), np.asarray(sp), np.asarray(contact, dtype=bool),
+                                    float(info["removed_volume"]), np.asarray(depth_err), dt,
+                                    float(info["force_limit"]), episode_return=total)
+    metrics.update(steps=float(steps), sim_s=steps * dt, wall_s=wall, wall_per_sim=wall / (steps * dt),
+                   estimator_ms_per_step=1e3 * t_est / steps, policy_ms_per_step=1e3 * t_pol / steps,
+                   setpoint_N=float(info["force_setpoint"]), strength_scale=float(info.get("strength_scale", np.nan)),
+                   feed_mm_s=1e3 * float(info.get("feed", np.nan)), terminated=float(bool(terminated)),
+                   valid_fraction=float(np.mean(tr["valid"])) if source is not None else float("nan"))
+    log = getattr(source, "nis_log", None) if source is not None else None
+    if log is not None and hasattr(source, "consistency"):
+        from policies.fusion import nis_consistency
+
+        rows = np.asarray(log[nis_start:], dtype=np.float64).reshape(-1, 3)
+        c = nis_consistency(rows[:, 1], rows[:, 2])
+        metrics.update(nis_mean=c["mean_nis"], nis_dof=c["mean_dof"], nis_per_dof=c["mean_nis_per_dof"],
+                       nis_lo=c["lo"], nis_hi=c["hi"], nis_frac_in_step_interval=c["frac_in_step_interval"])
+    else:
+        metrics["nis_per_dof"] = float("nan")
+    traces = {k: np.asarray(v) for k, v in tr.items()}
+    return {"metrics": metrics, "traces": traces}
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# rows
+# ------------------------------------------------------------------------------------------------------------------
+def _guard(source: Any) -> Any:
+    from estimator.sources import GuardedSource
+
+    return GuardedSource(source)
+
+
+def _dropped(cfg: ClosedLoopConfig, source: Any, dt: float) -> Any:
+    if cfg.dropout_at_s is None:
+        return source
+    return _Dropout(source, cfg.dropout_at_s, cfg.dropout_s, cfg.dropout_mode, dt)
+
+
+def _impedance(cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
+    from policies.impedance import ImpedanceController
+
+    def make(env: Any) -> Any:
+        return ImpedanceController.from_config(env=env, **cfg.gains)
+
+    return make
+
+
+def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
+    """Factory env -> wrench source (guarded, with the configured dropout) for row ``name``."""
+    import policies  # noqa: F401  (registers "observer" and "fused")
+    from estimator.sources import make_source
+
+    hs = (float(cfg.fdn_horizon_s),)
+
+    def make(env: Any) -> Any:
+        base = env.unwrapped
+        static_s = float(getattr(base, "static_seconds", 0.5))
+        dt = float(base.dt)
+        if name in ("sensor", "delayed"):
+            src = make_source(name, horizons_s=hs, static_s=static_s)
+        elif name == "fdn":
+            src = make_source("fdn", forecaster=cfg.checkpoint, horizons_s=hs, static_s=static_s)
+        elif name == "fused":
+            src = make_source("fused", forecaster=cfg.checkpoint, horizons_s=hs, static_s=static_s)
+            # the dropout hits the learned estimator only: the fusion coasts on the observer
+            src.primary = _dropped(cfg, src.primary, dt)
+            return _guard(src)
+        elif name == "observer":
+            src = make_source("observer", horizons_s=hs, static_s=static_s)
+        else:  # any other registered source (e.g. a baseline): try the protocol's common keywords
+            try:
+                src = make_source(name, horizons_s=hs, static_s=static_s)
+            except TypeError:
+                src = make_source(name)
+        return _guard(_dropped(cfg, src, dt))
+
+    return make
+
+
+class _SB3Policy:
+    """An SB3 model fed with the keys (and shapes) of its own observation space from the harness observation."""
+
+    def __init__(self, model: Any):
+        self.model = model
+        space = model.observation_space
+        self.keys = list(getattr(space, "spaces", {}) or [])
+
+    def predict(self, obs: dict, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        if self.keys:
+            missing = [k for k in self.keys if k not in obs]
+            if missing:
+                raise KeyError(f"closed-loop: the SB3 policy needs observation keys {missing} the harness lacks")
+            obs = {k: np.asarray(obs[k], dtype=np.float32).reshape(self.model.observation_space[k].shape)
+                   for k in self.keys}
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def _rl_rows(cfg: ClosedLoopConfig) -> list[Row]:
+    """Rows for the SB3 policies ``<policies_dir>/*.zip``; an optional ``<name>.json`` beside each gives ``algo``
+    (PPO | SAC | TD3 | A2C | DDPG; else tried in that order) and ``source`` (the wrench source it was trained with,
+    default ``"fdn"``)."""
+    if not cfg.policies_dir:
+        return []
+    directory = Path(cfg.policies_dir)
+    if not directory.is_dir():
+        raise FileNotFoundError(f"closed-loop: --policies {directory} is not a directory")
+    rows = []
+    for path in sorted(directory.glob("*.zip")):
+        meta_path = path.with_suffix(".json")
+        meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else {}
+        source_name = str(meta.get("source", "fdn"))
+
+        def make_policy(env: Any, path: Path = path, meta: dict = meta) -> Any:
+            import stable_baselines3 as sb3
+
+            names = [meta["algo"]] if "algo" in meta else ["PPO", "SAC", "TD3", "A2C", "DDPG"]
+            last: Exception | None = None
+            for algo in names:
+                try:
+                    return _SB3Policy(getattr(sb3, algo.upper()).load(str(path), device="cpu"))
+                except Exception as exc:  # noqa: BLE001 - try the next algorithm
+                    last = exc
+            raise RuntimeError(f"closed-loop: cannot load SB3 policy {path}: {last}")
+
+        rows.append(Row(f"rl:{path.stem}", make_policy, _source_factory(source_name, cfg), "rl"))
+    return rows
+
+
+def build_rows(cfg: ClosedLoopConfig) -> list[Row]:
+    """The :class:`Row` objects of ``cfg.rows`` plus the RL policies of ``cfg.policies_dir``."""
+    from policies.impedance import OpenLoopFeed
+
+    rows = []
+    for name in cfg.rows:
+        if name == "open_loop":
+            rows.append(Row("open_loop", lambda env: OpenLoopFeed(env=env), None, "open_loop"))
+        else:
+            rows.append(Row(name, _impedance(cfg), _source_factory(name, cfg)))
+    return rows + _rl_rows(cfg)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# the run
+# ------------------------------------------------------------------------------------------------------------------
+def code_version() -> dict[str, Any]:
+    """Package version and, when run from a git checkout, the commit and whether the tree has local changes."""
+    from estimator._version import __version__
+
+    out: dict[str, Any] = {"version": __version__}
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        if commit.returncode == 0:
+            out["git_commit"] = commit.stdout.strip()
+            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                                   capture_output=True, text=True, timeout=10)
+            out["git_dirty"] = bool(dirty.stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _config_key(cfg: ClosedLoopConfig) -> str:
+    """What makes an episode result reusable: everything but the row list, the episode count and figures."""
+    import hashlib
+
+    d = asdict(cfg)
+    for k in ("rows", "episodes", "sessions", "figure_episodes", "policies_dir"):
+        d.pop(k)
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _make_env(cfg: ClosedLoopConfig, session: str) -> Any:
+    import gymnasium as gym
+
+    import fdn_env  # noqa: F401  (registers the envs)
+
+    kwargs = dict(cfg.env_kwargs)
+    kwargs["session"] = session
+    if cfg.episode_seconds is not None:
+        kwargs["episode_seconds"] = float(cfg.episode_seconds)
+    return gym.make("fdn_env/ForceGrinding-v0", **kwargs)
+
+
+def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], progress: bool = True,
+                    resume: bool = True) -> list[dict[str, Any]]:
+    """Run every row × session × seed (skipping results already in ``out_dir``), write tables and figures.
+
+    Returns:
+        one dict per episode: ``row``, ``session``, ``seed`` and the metrics.
+    """
+    from tqdm.auto import tqdm
+
+    out = Path(out_dir)
+    (out / "episodes").mkdir(parents=True, exist_ok=True)
+    key = _config_key(cfg)
+    document = {"config": asdict(cfg), "config_key": key, "code": code_version(),
+                "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    _atomic_write(out / "config.json", lambda p: p.write_text(json.dumps(document, indent=2, default=str)))
+    rows = build_rows(cfg)
+    jobs = [(row, session, cfg.seed0 + k) for row in rows for session in cfg.sessions for k in range(cfg.episodes)]
+    results: list[dict[str, Any]] = []
+    envs: dict[str, Any] = {}
+    built: dict[tuple[str, str], tuple[Any, Any]] = {}
+    bar = tqdm(jobs, desc="closed-loop", unit="episode", disable=not progress)
+    for row, session, seed in bar:
+        stem = f"{row.name.replace(':', '_')}__{session}__{seed}"
+        path = out / "episodes" / f"{stem}.json"
+        if resume and path.is_file():
+            try:
+                doc = json.loads(path.read_text(encoding="utf-8"))
+                if doc.get("config_key") == key:
+                    results.append(doc["result"])
+                    continue
+            except (json.JSONDecodeError, KeyError):
+                pass
+        bar.set_postfix_str(f"{row.name} {session} seed {seed}")
+        env = envs.get(session) or envs.setdefault(session, _make_env(cfg, session))
+        if (row.name, session) not in built:
+            built[(row.name, session)] = (row.make_policy(env), row.make_source(env) if row.make_source else None)
+        policy, source = built[(row.name, session)]
+        episode = run_episode(env, policy, source, seed, obs_transform=row.obs_transform)
+        result = {"row": row.name, "session": session, "seed": int(seed), **episode["metrics"]}
+        traces = episode["traces"]
+        _atomic_write(out / "episodes" / f"{stem}.npz", lambda p, tr=traces: _save_npz(p, tr))
+        _atomic_write(path, lambda p, r=result: p.write_text(json.dumps({"config_key": key, "result": r}, indent=1)))
+        results.append(result)
+    for env in envs.values():
+        env.close()
+    summary = summarise_rows(results)
+    table = format_table(summary)
+    _atomic_write(out / "closed_loop.md", lambda p: p.write_text(table + "\n\n" + metric_legend() + "\n"))
+    _atomic_write(out / "closed_loop.csv", lambda p: _write_csv(p, summary))
+    _atomic_write(out / "episodes.csv", lambda p: _write_csv(p, results))
+    plot_traces(out, cfg, [r.name for r in rows])
+    return results
+
+
+def _save_npz(path: Path, traces: dict[str, np.ndarray]) -> None:
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, **traces)
+
+
+def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+    keys: list[str] = []
+    for r in rows:
+        keys.extend(k for k in r if k not in keys)
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# tables and figures
+# ------------------------------------------------------------------------------------------------------------------
+def summarise_rows(results: Sequence[dict[str, Any]], columns: Sequence[str] = TABLE_COLUMNS) -> list[dict[str, Any]]:
+    """Mean and std over episodes per (row, session) and per row over all sessions ("all"), in row order."""
+    order: list[str] = []
+    for r in results:
+        if r["row"] not in order:
+            order.append(r["row"])
+    sessions = sorted({r["session"] for r in results})
+    out = []
+    for name in order:
+        for session in [*sessions, "all"]:
+            sel = [r for r in results if r["row"] == name and (session == "all" or r["session"] == session)]
+            if not sel or (session == "all" and len(sessions) == 1):
+                continue
+            entry: dict[str, Any] = {"row": name, "session": session, "episodes": len(sel)}
+            for col in columns:
+                v = np.array([float(r.get(col, np.nan)) for r in sel])
+                v = v[np.isfinite(v)]
+                entry[f"{col}_mean"] = float(v.mean()) if v.size else float("nan")
+                entry[f"{col}_std"] = float(v.std()) if v.size else float("nan")
+            nis = [r for r in sel if np.isfinite(float(r.get("nis_mean", np.nan)))]
+            if nis:
+                entry["nis_mean_in_interval"] = float(np.mean([r["nis_lo"] <= r["nis_mean"] <= r["nis_hi"]
+                                                              for r in nis]))
+            out.append(entry)
+    return out
+
+
+_HEADERS = {
+    "rms_force_error_N": "RMS force err [N]", "max_abs_force_error_N": "max force err [N]",
+    "time_over_limit_s": "over limit [s]", "removed_volume_cm3": "removed [cm³]",
+    "rms_depth_error_mm": "RMS depth err [mm]", "nis_per_dof": "NIS/dof", "wall_per_sim": "wall/sim",
+}
+
+
+def _cell(mean: float, std: float) -> str:
+    if not math.isfinite(mean):
+        return "–"
+    digits = 3 if abs(mean) < 10 else 1
+    return f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def format_table(summary: Sequence[dict[str, Any]], columns: Sequence[str] = TABLE_COLUMNS) -> str:
+    """Markdown table (mean ± std over episodes) of :func:`summarise_rows`."""
+    head = "| row | session | episodes | " + " | ".join(_HEADERS.get(c, c) for c in columns) + " |"
+    lines = [head, "|" + "---|" * (3 + len(columns))]
+    for e in summary:
+        cells = [_cell(e[f"{c}_mean"], e[f"{c}_std"]) for c in columns]
+        lines.append(f"| {e['row']} | {e['session']} | {e['episodes']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def metric_legend(columns: Sequence[str] = TABLE_COLUMNS) -> str:
+    """One line per metric: what it means and which direction is better."""
+    desc = {**METRIC_DESCRIPTIONS, **_EXTRA_DESCRIPTIONS}
+    parts = []
+    for c in columns:
+        unit, meaning, better = desc[c]
+        parts.append(f"{_HEADERS.get(c, c)}: {meaning} ({better})")
+    return "Metrics: " + "; ".join(parts) + ". Mean ± std over episodes."
+
+
+def plot_traces(out: Path, cfg: ClosedLoopConfig, row_names: Sequence[str]) -> list[Path]:
+    """One figure per session × figure episode: per row the true normal force, the row's estimate with its ±3σ
+    band and the set-point. Returns the written paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for session in cfg.sessions:
+        for k in range(min(cfg.figure_episodes, cfg.episodes)):
+            seed = cfg.seed0 + k
+            panels = []
+            for name in row_names:
+                p = out / "episodes" / f"{name.replace(':', '_')}__{session}__{seed}.npz"
+                if p.is_file():
+                    with np.load(p) as z:
+                        panels.append((name, {key: z[key] for key in z.files}))
+            if not panels:
+                continue
+            fig, axes = plt.subplots(len(panels), 1, figsize=(10, 1.9 * len(panels) + 0.6), sharex=True,
+                                     squeeze=False)
+            for ax, (name, tr) in zip(axes[:, 0], panels, strict=True):
+                t = tr["t"]
+                ax.plot(t, tr["normal_force"], color="0.2", lw=0.6, label="true normal force")
+                est, std = tr["estimate"], tr["estimate_std"]
+                if np.isfinite(est).any():
+                    ax.plot(t, est, color="C0", lw=0.8, label="estimate")
+                    ax.fill_between(t, est - 3 * std, est + 3 * std, color="C0", alpha=0.2, lw=0, label="±3σ")
+                ax.plot(t, tr["setpoint"], "--", color="C3", lw=1.0, label="set-point")
+                ax.set_ylabel(f"{name}\nN")
+                ax.set_ylim(-50, 1.6 * float(np.nanmax(tr["setpoint"])) + 100)
+            axes[0, 0].legend(loc="upper right", ncol=4, fontsize=7)
+            axes[-1, 0].set_xlabel("t [s]")
+            fig.suptitle(f"closed loop, {session} seed {seed}: normal force, estimate ± 3σ, set-point", fontsize=9)
+            fig.tight_layout()
+            path = out / "figures" / f"force_traces_{session}_{seed}.png"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+    return written

@@ -1,0 +1,1 @@
+"""``fdn`` subcommands implemented in ``policies``."""
