@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "describe": "estimator.commands.describe",
     "train": "estimator.commands.train",
     "evaluate": "estimator.commands.evaluate",
+    "closed-loop": "policies.commands.closed_loop",
 }
 
 
