@@ -165,3 +165,16 @@ def test_force_feedback_beats_position_only(tmp_path):
     paths = write_table(pos + ctl, tmp_path, "eval")
     assert paths["csv"].read_text().count("\n") == 3 and "rms_force_error_N" in paths["markdown"].read_text()
     assert summarise(pos + ctl)["episodes"] == 2
+
+
+def test_render_rgb_array():
+    from conftest import egl_available
+
+    if not egl_available():
+        pytest.skip("no offscreen OpenGL (EGL) here")
+    env = ForceGrindingEnv(render_mode="rgb_array", width=64, height=48, **SHORT)
+    env.reset(seed=0)
+    frame = env.render()
+    env.close()
+    assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
+    assert ForceGrindingEnv(**SHORT).render() is None

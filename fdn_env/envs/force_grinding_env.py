@@ -63,6 +63,7 @@ import numpy as np  # noqa: E402
 from gymnasium import spaces  # noqa: E402
 
 from fdn_env.envs.force_reward import FORCE_REWARD_TERMS, ForceGrindingReward  # noqa: E402
+from fdn_env.envs.grinding_env import GrindingEnv  # noqa: E402
 from fdn_env.envs.spaces import OBSERVATION_BOUNDS, OBSERVATION_FIELDS, validate_action  # noqa: E402
 from fdn_env.sim import GrindingSimulator  # noqa: E402
 
@@ -125,9 +126,11 @@ class ForceGrindingEnv(gym.Env):
         sim_config: configuration passed to :class:`fdn_env.sim.GrindingSimulator` [None].
         sim_params: default overrides for ``GrindingSimulator.reset(params=...)``; ``start``, ``seconds``,
             ``strength_scale`` and ``feed`` are set by the task [None].
+        render_mode, width, height, camera: rendering as in ``Grinding-v0`` (None or ``"rgb_array"``; frame size
+            in pixels [480, 360]; camera name/id, None = the "side" camera).
     """
 
-    metadata = {"render_modes": [], "render_fps": 100}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
 
     def __init__(
         self,
@@ -154,11 +157,15 @@ class ForceGrindingEnv(gym.Env):
         sim_config: dict[str, Any] | None = None,
         sim_params: dict[str, Any] | None = None,
         render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+        camera: str | int | None = None,
     ):
         if session not in (*SESSIONS, "random"):
             raise ValueError(f"ForceGrindingEnv: session must be 'soft', 'stiff' or 'random', got {session!r}")
-        if render_mode is not None:
-            raise ValueError(f"ForceGrindingEnv: render_mode must be None (no rendering), got {render_mode!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"ForceGrindingEnv: render_mode must be None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
         if not episode_seconds > 0 or not static_seconds >= 0:
             raise ValueError(
                 f"ForceGrindingEnv: need episode_seconds > 0 and static_seconds >= 0, got {episode_seconds!r}, "
@@ -186,6 +193,8 @@ class ForceGrindingEnv(gym.Env):
         self.force_limit = self.reward_fn.force_limit
         self.sim_params = dict(sim_params or {})
         self.render_mode = render_mode
+        self.width, self.height, self.camera = int(width), int(height), camera
+        self._renderer = None
         self.sim = GrindingSimulator(sim_config)
         self.dt = float(self.sim.dt)
         g = self.sim.geometry
@@ -396,5 +405,10 @@ class ForceGrindingEnv(gym.Env):
         return obs, float(sum(terms.values())), bool(terminated), bool(truncated), info
 
     def render(self):
-        """No rendering (render_mode must be None); use ``fdn_env/Grinding-v0`` for frames."""
-        return None
+        """An (height, width, 3) uint8 frame (``render_mode="rgb_array"``), drawn exactly as ``Grinding-v0`` draws
+        its simulator; None without ``render_mode``."""
+        return GrindingEnv.render(self)
+
+    def close(self):
+        """Release the renderer."""
+        GrindingEnv.close(self)

@@ -1,0 +1,454 @@
+"""Stable-Baselines3 agents on the fdn_env envs: train, save, load, evaluate, plot (``fdn train-policy`` /
+``fdn eval-policy``).
+
+A run directory holds everything needed to evaluate or resume it:
+
+=========================  ======================================================================================
+file                       content
+=========================  ======================================================================================
+``run.json``               algo, obs mode, env id and kwargs, steps, seed, the hyperparameters used, wall time,
+                           env steps/s
+``model.zip``              the final SB3 model (``PPO.load`` / ``SAC.load``)
+``vecnormalize.pkl``       the observation/reward normaliser (``VecNormalize.load``)
+``best/best_model.zip``    the best model of the periodic evaluation (``EvalCallback``)
+``eval/evaluations.npz``   the periodic evaluation returns (``EvalCallback``)
+``monitor/*.monitor.csv``  per-episode training returns and lengths (``Monitor``)
+``tb/``                    TensorBoard logs (when ``tensorboard`` is installed)
+``learning_curve.png``     training (rolling mean) and evaluation return against env steps
+``eval.md`` / ``eval.csv`` the seeded evaluation table of ``fdn eval-policy`` (:mod:`policies.force_eval`)
+=========================  ======================================================================================
+
+Observation modes (``obs``):
+
+* ``"proprio"`` — the env's own observation (q, q̇, Δp, task state; no wrench);
+* ``"sensor"``, ``"delayed"``, ``"fdn"`` — the env plus a wrench estimate from the wrench source of that name
+  (``estimator.sources.make_source``), added by ``fdn_env.wrappers.VecWrenchObservation`` with one batched source
+  call per vectorised step (see :func:`wrap_wrench`). The source's offset window is the env's static phase.
+
+Hyperparameters are RL-Zoo-style YAML files keyed by env id (``configs/policy/ppo.yaml``, ``sac.yaml``; the same
+files work with ``python -m rl_zoo3.train --conf-file``): ``n_envs``, ``n_timesteps``, ``policy``, ``normalize``
+(bool, dict, or a ``"dict(...)"`` string), ``policy_kwargs`` (a ``"dict(...)"`` string; ``nn.<Activation>``
+allowed), ``lin_<x>`` learning-rate schedules, and any algorithm keyword.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from configs import load_yaml  # noqa: E402
+
+__all__ = [
+    "ALGOS",
+    "DEFAULT_ENV_ID",
+    "OBS_MODES",
+    "RunConfig",
+    "evaluate_run",
+    "load_hyperparams",
+    "load_run",
+    "make_vec_env",
+    "plot_learning_curves",
+    "train_policy",
+    "wrap_wrench",
+]
+
+ALGOS = ("ppo", "sac")
+OBS_MODES = ("proprio", "sensor", "delayed", "fdn")
+DEFAULT_ENV_ID = "fdn_env/ForceGrinding-v0"
+#: first seed of the evaluation episodes (disjoint from the training envs' seeds)
+EVAL_SEED_BASE = 1_000_000
+
+
+def _algo_class(algo: str) -> Any:
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    if algo not in classes:
+        raise ValueError(f"unknown algo {algo!r}; choose one of {ALGOS}")
+    return classes[algo]
+
+
+# ---------------------------------------------------------------------------------------------------- hyperparams
+def _eval_expression(text: str, where: str) -> Any:
+    """Evaluate a RL-Zoo hyperparameter expression such as ``dict(net_arch=[64, 64], activation_fn=nn.Tanh)``.
+
+    Only literals, ``dict(...)`` calls and ``nn.<name>`` attributes of ``torch.nn`` are allowed.
+    """
+    import torch.nn as nn
+
+    tree = ast.parse(text, mode="eval")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and not (isinstance(node.func, ast.Name) and node.func.id == "dict"):
+            raise ValueError(f"{where}: only dict(...) calls are allowed in {text!r}")
+        if isinstance(node, ast.Name) and node.id not in ("dict", "nn", "True", "False", "None"):
+            raise ValueError(f"{where}: unknown name {node.id!r} in {text!r}")
+        if isinstance(node, ast.Attribute) and not (isinstance(node.value, ast.Name) and node.value.id == "nn"):
+            raise ValueError(f"{where}: only nn.<name> attributes are allowed in {text!r}")
+    return eval(compile(tree, where, "eval"), {"__builtins__": {}}, {"dict": dict, "nn": nn})  # noqa: S307
+
+
+def _linear_schedule(initial: float) -> Callable[[float], float]:
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * initial
+
+    return schedule
+
+
+def load_hyperparams(algo: str, env_id: str = DEFAULT_ENV_ID, path: str | Path | None = None) -> dict[str, Any]:
+    """The raw hyperparameter mapping of ``env_id`` in ``path`` (default: the shipped ``configs/policy/<algo>.yaml``).
+
+    Raises:
+        KeyError: the file has no entry for ``env_id`` (the message lists the ones it has).
+    """
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; choose one of {ALGOS}")
+    source = path if path is not None else f"policy/{algo}.yaml"
+    table = load_yaml(source)
+    if env_id not in table:
+        raise KeyError(f"{source}: no hyperparameters for {env_id!r}; it has {sorted(table)}")
+    return dict(table[env_id])
+
+
+def _split_hyperparams(hp: dict[str, Any], where: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(special keys, algorithm kwargs) with the RL-Zoo conventions resolved."""
+    hp = dict(hp)
+    special: dict[str, Any] = {
+        "n_envs": int(hp.pop("n_envs", 1)),
+        "n_timesteps": int(float(hp.pop("n_timesteps", 100_000))),
+        "policy": hp.pop("policy", "MultiInputPolicy"),
+    }
+    normalize = hp.pop("normalize", False)
+    if isinstance(normalize, str):
+        normalize = _eval_expression(normalize, f"{where}: normalize")
+    if normalize is True:
+        normalize = {}
+    special["normalize"] = normalize if isinstance(normalize, dict) else None
+    for key in ("env_wrapper", "vec_env_wrapper", "frame_stack", "callback"):
+        if key in hp:
+            raise ValueError(f"{where}: {key!r} is an rl_zoo3-only key; fdn train-policy does not read it")
+    if isinstance(hp.get("policy_kwargs"), str):
+        hp["policy_kwargs"] = _eval_expression(hp["policy_kwargs"], f"{where}: policy_kwargs")
+    for key in ("learning_rate", "clip_range"):
+        value = hp.get(key)
+        if isinstance(value, str) and value.startswith("lin_"):
+            hp[key] = _linear_schedule(float(value[4:]))
+    if isinstance(hp.get("train_freq"), list):
+        hp["train_freq"] = tuple(hp["train_freq"])
+    return special, hp
+
+
+# ---------------------------------------------------------------------------------------------------- envs
+def _env_static_seconds(env_id: str, env_kwargs: dict[str, Any]) -> float:
+    from fdn_env.registration import env_defaults
+
+    try:
+        defaults, _ = env_defaults(env_id)
+    except KeyError:
+        defaults = {}
+    return float({**defaults, **env_kwargs}.get("static_seconds", 3.0))
+
+
+def wrap_wrench(venv: Any, obs: str, env_id: str, env_kwargs: dict[str, Any],
+                source_kwargs: dict[str, Any] | None = None, horizons_s: tuple[float, ...] = (0.1,)) -> Any:
+    """Add the wrench estimate of source ``obs`` ("sensor" | "delayed" | "fdn") to every observation of ``venv``.
+
+    Uses ``fdn_env.wrappers.VecWrenchObservation`` (one batched source call per step; ``wrench_mean``,
+    ``wrench_std`` at ``horizons_s`` and ``wrench_valid`` keys). ``source_kwargs`` go to
+    ``estimator.sources.make_source`` (e.g. ``{"forecaster": "DIR"}`` for an FDN checkpoint other than the shipped
+    default); the source's offset window ``static_s`` defaults to the env's static phase (``static_seconds``), so
+    it never averages a contact force.
+    """
+    if obs not in OBS_MODES or obs == "proprio":
+        raise ValueError(f"wrap_wrench: obs must be one of {OBS_MODES[1:]}, got {obs!r}")
+    try:
+        from fdn_env.wrappers import VecWrenchObservation
+    except ImportError as exc:  # the wrappers module (issue 8, contract §1/§2) is not in this build
+        raise RuntimeError(f"--obs {obs} needs fdn_env.wrappers.VecWrenchObservation, which is not available "
+                           f"({exc}); use --obs proprio") from exc
+    kw = {"static_s": _env_static_seconds(env_id, env_kwargs), **dict(source_kwargs or {})}
+    return VecWrenchObservation(venv, obs, horizons_s=horizons_s, source_kwargs=kw)
+
+
+def _make_env(env_id: str, env_kwargs: dict[str, Any]) -> Any:
+    """``gym.make(env_id, **env_kwargs)`` after registering the package's envs (also in a SubprocVecEnv worker)."""
+    import gymnasium as gym
+
+    import fdn_env  # noqa: F401  (registers the envs)
+
+    return gym.make(env_id, **env_kwargs)
+
+
+def make_vec_env(
+    env_id: str,
+    obs: str,
+    n_envs: int,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+    vec_env: str = "subproc",
+    monitor_dir: str | Path | None = None,
+    source_kwargs: dict[str, Any] | None = None,
+) -> Any:
+    """``n_envs`` Monitor-wrapped copies of ``env_id`` (seeds ``seed + i``) in a SubprocVecEnv (``vec_env="subproc"``,
+    with more than one env) or a DummyVecEnv, with the wrench observation of ``obs`` added (:func:`wrap_wrench`)."""
+    from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if obs not in OBS_MODES:
+        raise ValueError(f"unknown obs mode {obs!r}; choose one of {OBS_MODES}")
+    if vec_env not in ("subproc", "dummy"):
+        raise ValueError(f"vec_env must be 'subproc' or 'dummy', got {vec_env!r}")
+    env_kwargs = dict(env_kwargs or {})
+    cls = SubprocVecEnv if (vec_env == "subproc" and n_envs > 1) else DummyVecEnv
+    venv = sb3_make_vec_env(functools.partial(_make_env, env_id, env_kwargs), n_envs=n_envs, seed=seed,
+                            vec_env_cls=cls, monitor_dir=None if monitor_dir is None else str(monitor_dir))
+    if obs != "proprio":
+        venv = wrap_wrench(venv, obs, env_id, env_kwargs, source_kwargs)
+    return venv
+
+
+# ---------------------------------------------------------------------------------------------------- runs
+@dataclass
+class RunConfig:
+    """What ``run.json`` records about a training run (see the module docstring)."""
+
+    algo: str
+    obs: str
+    env_id: str
+    steps: int
+    seed: int
+    n_envs: int
+    vec_env: str
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    source_kwargs: dict[str, Any] = field(default_factory=dict)
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    hyperparams_file: str | None = None
+    wall_s: float = 0.0
+    steps_per_s: float = 0.0
+    finished: bool = False
+
+
+def load_run(run_dir: str | Path) -> RunConfig:
+    """The :class:`RunConfig` of ``run_dir`` (its ``run.json``)."""
+    path = Path(run_dir) / "run.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: not a training run directory (no run.json); train with fdn train-policy")
+    return RunConfig(**json.loads(path.read_text(encoding="utf-8")))
+
+
+def _tensorboard_available() -> bool:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _progress_bar_available() -> bool:
+    try:
+        import rich  # noqa: F401
+        import tqdm  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def train_policy(
+    algo: str,
+    obs: str,
+    steps: int | None,
+    seed: int,
+    out: str | Path,
+    env_id: str = DEFAULT_ENV_ID,
+    env_kwargs: dict[str, Any] | None = None,
+    hyperparams_file: str | Path | None = None,
+    n_envs: int | None = None,
+    vec_env: str = "subproc",
+    eval_freq: int = 20_000,
+    n_eval_episodes: int = 5,
+    progress_bar: bool = True,
+    source_kwargs: dict[str, Any] | None = None,
+    verbose: int = 0,
+) -> RunConfig:
+    """Train ``algo`` on ``env_id`` with observation mode ``obs`` for ``steps`` env steps; write the run to ``out``.
+
+    Args:
+        algo: "ppo" or "sac".  obs: an :data:`OBS_MODES` entry.
+        steps: total env steps (None = the YAML's ``n_timesteps``).  seed: training seed (envs get seed + i).
+        out: run directory (created; see the module docstring for its files).
+        env_id, env_kwargs: the env and its constructor overrides.
+        hyperparams_file: an RL-Zoo-style YAML (default: the shipped ``configs/policy/<algo>.yaml``).
+        n_envs: overrides the YAML's ``n_envs``.  vec_env: "subproc" or "dummy".
+        eval_freq: env steps between ``EvalCallback`` evaluations (``n_eval_episodes`` each, on a separate env).
+        progress_bar: show SB3's progress bar (needs ``tqdm`` and ``rich``).
+        source_kwargs: keyword arguments of the wrench source (``estimator.sources.make_source``).
+
+    Returns:
+        the :class:`RunConfig` written to ``run.json`` (with wall time and env steps/s).
+    """
+    import torch
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(1)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    env_kwargs = dict(env_kwargs or {})
+    where = str(hyperparams_file or f"configs/policy/{algo}.yaml")
+    raw = load_hyperparams(algo, env_id, hyperparams_file)
+    special, algo_kwargs = _split_hyperparams(raw, where)
+    n_envs = int(n_envs or special["n_envs"])
+    steps = int(steps if steps is not None else special["n_timesteps"])
+    if steps <= 0 or n_envs <= 0:
+        raise ValueError(f"train_policy: steps and n_envs must be > 0, got {steps}, {n_envs}")
+    config = RunConfig(algo, obs, env_id, steps, int(seed), n_envs, vec_env, env_kwargs, dict(source_kwargs or {}),
+                       raw, None if hyperparams_file is None else str(hyperparams_file))
+    venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", source_kwargs)
+    eval_env = make_vec_env(env_id, obs, 1, EVAL_SEED_BASE + int(seed), env_kwargs, "dummy", None, source_kwargs)
+    if special["normalize"] is not None:
+        norm = {"gamma": algo_kwargs.get("gamma", 0.99), **special["normalize"]}
+        venv = VecNormalize(venv, **norm)
+        eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
+                                clip_obs=norm.get("clip_obs", 10.0))
+    callback = EvalCallback(eval_env, n_eval_episodes=n_eval_episodes, eval_freq=max(eval_freq // n_envs, 1),
+                            log_path=str(out / "eval"), best_model_save_path=str(out / "best"), deterministic=True,
+                            verbose=verbose)
+    tb = str(out / "tb") if _tensorboard_available() else None
+    model = _algo_class(algo)(special["policy"], venv, seed=int(seed), tensorboard_log=tb, device="cpu",
+                              verbose=verbose, **algo_kwargs)
+    t0 = time.perf_counter()
+    try:
+        model.learn(steps, callback=callback, progress_bar=progress_bar and _progress_bar_available(),
+                    tb_log_name=f"{algo}_{obs}_seed{seed}")
+        config.wall_s = time.perf_counter() - t0
+        config.steps_per_s = model.num_timesteps / config.wall_s if config.wall_s > 0 else 0.0
+        model.save(str(out / "model.zip"))
+        if isinstance(venv, VecNormalize):
+            venv.save(str(out / "vecnormalize.pkl"))
+        config.finished = True
+        (out / "run.json").write_text(json.dumps(asdict(config), indent=2, default=str) + "\n", encoding="utf-8")
+        plot_learning_curves({f"{algo} {obs}": [out]}, out / "learning_curve.png")
+    finally:
+        venv.close()
+        eval_env.close()
+    return config
+
+
+def _load_eval_env(run_dir: Path, config: RunConfig) -> Any:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = make_vec_env(config.env_id, config.obs, 1, EVAL_SEED_BASE, config.env_kwargs, "dummy", None,
+                        config.source_kwargs)
+    norm_path = run_dir / "vecnormalize.pkl"
+    if norm_path.is_file():
+        venv = VecNormalize.load(str(norm_path), venv)
+        venv.training = False
+        venv.norm_reward = False
+    return venv
+
+
+def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = EVAL_SEED_BASE, best: bool = False,
+                 deterministic: bool = True, write: bool = True) -> list[dict[str, float]]:
+    """Evaluate the model of ``run_dir`` on ``episodes`` seeded episodes (seeds ``seed .. seed + episodes - 1``).
+
+    Writes ``eval.md`` / ``eval.csv`` (:func:`policies.force_eval.write_table`) and ``learning_curve.png`` into
+    ``run_dir`` when ``write``; returns the rows. ``best`` evaluates ``best/best_model.zip`` instead of the final
+    model.
+    """
+    from policies.force_eval import evaluate_episodes, write_table
+
+    run_dir = Path(run_dir)
+    config = load_run(run_dir)
+    model_path = run_dir / ("best/best_model.zip" if best else "model.zip")
+    if not model_path.is_file():
+        raise FileNotFoundError(f"{model_path}: no saved model (did the training finish?)")
+    venv = _load_eval_env(run_dir, config)
+    try:
+        model = _algo_class(config.algo).load(str(model_path), device="cpu")
+        rows = evaluate_episodes(venv, model, [seed + i for i in range(episodes)], deterministic=deterministic)
+    finally:
+        venv.close()
+    if write:
+        write_table(rows, run_dir, "eval_best" if best else "eval")
+        plot_learning_curves({f"{config.algo} {config.obs}": [run_dir]}, run_dir / "learning_curve.png")
+    return rows
+
+
+# ---------------------------------------------------------------------------------------------------- curves
+def _training_curve(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(cumulative env steps, episode return) of the run's Monitor files, in time order."""
+    import csv
+
+    rows = []
+    for path in sorted((run_dir / "monitor").glob("*.monitor.csv")):
+        with path.open(encoding="utf-8") as fh:
+            next(fh)  # the JSON header line
+            rows += [(float(r["t"]), float(r["r"]), int(r["l"])) for r in csv.DictReader(fh)]
+    if not rows:
+        return np.zeros(0), np.zeros(0)
+    rows.sort()
+    lengths = np.array([r[2] for r in rows])
+    return np.cumsum(lengths).astype(np.float64), np.array([r[1] for r in rows])
+
+
+def _eval_curve(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    path = run_dir / "eval" / "evaluations.npz"
+    if not path.is_file():
+        return np.zeros(0), np.zeros(0)
+    data = np.load(path)
+    return data["timesteps"].astype(np.float64), data["results"].mean(axis=1)
+
+
+def plot_learning_curves(groups: dict[str, list[str | Path]], path: str | Path, window: int = 20) -> Path:
+    """Learning curves: per group (label -> run dirs), the evaluation return (mean over runs, band = min..max) and
+    the training episode return (rolling mean over ``window`` episodes, mean over runs), against env steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_eval, ax_train) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    for i, (label, dirs) in enumerate(groups.items()):
+        color = f"C{i}"
+        evals = [_eval_curve(Path(d)) for d in dirs]
+        evals = [e for e in evals if e[0].size]
+        if evals:
+            n = min(e[0].size for e in evals)
+            x = evals[0][0][:n]
+            ys = np.stack([e[1][:n] for e in evals])
+            ax_eval.plot(x, ys.mean(axis=0), color=color, label=f"{label} (n={len(evals)})")
+            if len(evals) > 1:
+                ax_eval.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=color, alpha=0.2)
+        trains = [_training_curve(Path(d)) for d in dirs]
+        trains = [t for t in trains if t[0].size]
+        if trains:
+            grid = np.linspace(0, min(t[0][-1] for t in trains), 100)
+            ys = []
+            for x, y in trains:
+                k = min(window, y.size)
+                smooth = np.convolve(y, np.ones(k) / k, mode="valid")
+                ys.append(np.interp(grid, x[k - 1:], smooth))
+            ax_train.plot(grid, np.mean(ys, axis=0), color=color, label=label)
+    for ax, title in ((ax_eval, "evaluation return (deterministic)"), (ax_train, "training episode return")):
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("return (higher is better)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        if ax.has_data():
+            ax.legend(fontsize=8)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+

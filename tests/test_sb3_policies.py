@@ -1,0 +1,144 @@
+"""Tests for policies/sb3.py and the train-policy / eval-policy commands (smoke-scale training only)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from configs import config_path
+from fdn_env.cli import main
+from policies.sb3 import (
+    OBS_MODES,
+    _eval_expression,
+    _split_hyperparams,
+    evaluate_run,
+    load_hyperparams,
+    load_run,
+    make_vec_env,
+    train_policy,
+)
+
+ENV_ID = "fdn_env/ForceGrinding-v0"
+SHORT_ENV = {"episode_seconds": 0.6, "static_seconds": 0.1}
+
+
+def _tiny_conf(tmp_path: Path, algo: str = "ppo") -> Path:
+    """The shipped hyperparameters with a tiny rollout (fast smoke runs)."""
+    hp = load_hyperparams(algo, ENV_ID)
+    if algo == "ppo":
+        hp.update(n_envs=2, n_steps=64, batch_size=64, n_epochs=1)
+    else:
+        hp.update(learning_starts=50, buffer_size=1000, batch_size=32)
+    path = tmp_path / f"{algo}.yaml"
+    path.write_text(yaml.safe_dump({ENV_ID: hp}), encoding="utf-8")
+    return path
+
+
+def test_shipped_hyperparams_parse_like_rl_zoo():
+    for algo in ("ppo", "sac"):
+        special, kwargs = _split_hyperparams(load_hyperparams(algo, ENV_ID), algo)
+        assert special["policy"] == "MultiInputPolicy" and special["n_envs"] >= 1 and special["n_timesteps"] > 0
+        assert special["normalize"]["norm_obs"] is True  # Δp is ~1e6 Pa
+        assert isinstance(kwargs["policy_kwargs"], dict) and "n_envs" not in kwargs
+    with pytest.raises(KeyError, match="no hyperparameters"):
+        load_hyperparams("ppo", "NoSuchEnv-v0")
+
+
+def test_hyperparameter_expressions_are_restricted():
+    import torch.nn as nn
+
+    assert _eval_expression("dict(net_arch=[64, 64], activation_fn=nn.Tanh)", "t") == {
+        "net_arch": [64, 64], "activation_fn": nn.Tanh}
+    for bad in ("__import__('os')", "open('x')", "dict(a=os.system)", "[].__class__"):
+        with pytest.raises(ValueError):
+            _eval_expression(bad, "t")
+    special, kwargs = _split_hyperparams({"learning_rate": "lin_1e-3", "normalize": True}, "t")
+    assert kwargs["learning_rate"](0.5) == pytest.approx(5e-4) and special["normalize"] == {}
+
+
+def test_train_then_eval_policy_proprio(tmp_path):
+    out = tmp_path / "run"
+    config = train_policy("ppo", "proprio", 256, 3, out, env_kwargs=SHORT_ENV, hyperparams_file=_tiny_conf(tmp_path),
+                          vec_env="subproc", eval_freq=128, n_eval_episodes=1, progress_bar=False)
+    assert config.finished and config.steps_per_s > 0 and config.n_envs == 2
+    for name in ("model.zip", "vecnormalize.pkl", "run.json", "learning_curve.png", "best/best_model.zip",
+                 "eval/evaluations.npz", "monitor/0.monitor.csv"):
+        assert (out / name).is_file(), name
+    assert load_run(out).obs == "proprio"
+    rc = main(["eval-policy", str(out), "--episodes", "2"])
+    assert rc == 0
+    table = (out / "eval.md").read_text()
+    for col in ("return", "rms_force_error_N", "max_abs_force_error_N", "time_over_limit_s", "removed_volume_cm3"):
+        assert col in table
+    assert (out / "eval.csv").read_text().count("\n") == 3  # header + 2 episodes
+    again = evaluate_run(out, episodes=2, write=False)  # seeded: the same table twice
+    first = [line.split(",") for line in (out / "eval.csv").read_text().splitlines()[1:]]
+    assert [float(r[1]) for r in first] == pytest.approx([r["return"] for r in again])
+
+
+def test_train_policy_cli_sac_dummy(tmp_path, capsys):
+    rc = main(["train-policy", "--algo", "sac", "--obs", "proprio", "--steps", "120", "--seed", "1", "--out",
+               str(tmp_path / "sac"), "--conf-file", str(_tiny_conf(tmp_path, "sac")), "--env-kwargs",
+               json.dumps(SHORT_ENV), "--vec-env", "dummy", "--episodes", "1", "--no-progress"])
+    assert rc == 0
+    assert "env steps/s" in capsys.readouterr().out
+    assert json.loads((tmp_path / "sac" / "run.json").read_text())["algo"] == "sac"
+    assert main(["train-policy", "--out", str(tmp_path / "x"), "--env-kwargs", "[1]"]) == 2
+
+
+def test_eval_policy_reports_a_missing_run(tmp_path, capsys):
+    assert main(["eval-policy", str(tmp_path)]) == 2
+    assert "run.json" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("obs", [m for m in OBS_MODES if m != "proprio"])
+def test_wrench_observation_modes(tmp_path, obs):
+    """sensor / delayed / fdn observations come from fdn_env.wrappers (contract §1/§2); without it, a clear error."""
+    has_wrappers = importlib.util.find_spec("fdn_env.wrappers") is not None
+    if not has_wrappers:
+        with pytest.raises(RuntimeError, match="VecWrenchObservation"):
+            train_policy("ppo", obs, 128, 0, tmp_path / obs, env_kwargs=SHORT_ENV,
+                         hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy", progress_bar=False)
+        return
+    source_kwargs = {}
+    if obs == "fdn":
+        from estimator.testing import tiny_fdn_checkpoint
+
+        source_kwargs = {"forecaster": str(tiny_fdn_checkpoint(tmp_path / "tiny", steps=5))}
+    config = train_policy("ppo", obs, 128, 0, tmp_path / obs, env_kwargs=SHORT_ENV,
+                          hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy", eval_freq=10**9,
+                          progress_bar=False, source_kwargs=source_kwargs)
+    assert config.finished and config.source_kwargs == source_kwargs
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    venv = VecNormalize.load(str(tmp_path / obs / "vecnormalize.pkl"), make_vec_env(
+        ENV_ID, obs, 1, 0, SHORT_ENV, "dummy", None, source_kwargs))
+    assert {"wrench_mean", "wrench_std", "wrench_valid", "force_setpoint"} <= set(venv.observation_space.spaces)
+    venv.close()
+    rows = evaluate_run(tmp_path / obs, episodes=1, write=False)
+    assert np.isfinite(rows[0]["return"]) and rows[0]["steps"] == 70  # 0.7 s episode
+
+
+@pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="rl_zoo3 not installed (extra 'rl')")
+def test_rl_zoo3_trains_with_the_shipped_yaml(tmp_path):
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV_ID, "--gym-packages", "fdn_env",
+           "--conf-file", str(config_path("policy/ppo.yaml")), "-n", "1024", "--log-folder", str(tmp_path),
+           "--eval-freq", "-1", "--seed", "0", "--env-kwargs", "episode_seconds:1.0",
+           "--hyperparams", "n_envs:2", "n_steps:256", "batch_size:128", "n_epochs:1"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
+    saved = list(tmp_path.glob("ppo/*/*.zip"))
+    assert saved, result.stdout[-2000:]
+    assert list(tmp_path.glob("ppo/*/*/vecnormalize.pkl"))
