@@ -22,6 +22,7 @@ COMMANDS: dict[str, str] = {
     "describe": "estimator.commands.describe",
     "train": "estimator.commands.train",
     "evaluate": "estimator.commands.evaluate",
+    "benchmark": "estimator.commands.benchmark",
     "train-policy": "policies.commands.train_policy",
     "eval-policy": "policies.commands.eval_policy",
     "closed-loop": "policies.commands.closed_loop",

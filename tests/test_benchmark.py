@@ -1,0 +1,158 @@
+"""estimator.benchmark / ``fdn benchmark``: a micro profile end to end on synthetic episodes, killed and resumed;
+metrics from estimator.metrics; the evaluator scores every test window; profiles and their estimates."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+import estimator.benchmark as bench
+from estimator.data import EpisodeArrays, WindowDataset, WindowLoader, compute_norm_stats
+from estimator.signal import preprocess_episode
+from estimator.testing import synthetic_episode
+
+TINY_FDN = {"d_model": 16, "d_ff": 32, "n_heads": 2, "e_layers": 1, "n_filters": 4}
+TINY_PT = {"d_model": 16, "d_ff": 32, "n_heads": 2, "e_layers": 1}
+MICRO = {
+    "name": "micro",
+    "description": "test profile",
+    "models": ["fdn", "minn", "gpr", "patchtst", "patchtst_gaussian"],
+    "ablations": ["wo_reshead"],
+    "seeds": [0],
+    "extra_seeds": [1],
+    "best_baselines": 1,
+    "train": {"epochs": 1, "max_steps_per_epoch": 3, "batch_size": 16, "window_stride": 5, "lr": 1e-3,
+              "num_threads": 1},
+    "model_overrides": {"fdn": TINY_FDN, "minn": {"d_model": 8}, "gpr": {"num_inducing": 8},
+                        "patchtst": TINY_PT, "patchtst_gaussian": TINY_PT},
+    "curve_horizons": [1, 10, 50, 100],
+    "latency_reps": 3,
+    "figure_seconds": 2.0,
+}
+
+
+@pytest.fixture(scope="module")
+def episodes() -> list[EpisodeArrays]:
+    out = []
+    for i in range(4):
+        ep = synthetic_episode(650, seed=i, session="soft" if i < 2 else "stiff", name=f"ep{i}")
+        p = preprocess_episode(ep)
+        out.append(EpisodeArrays(f"ep{i}", ep.metadata["session"], p.x, p.wrench, p.u_offset))
+    return out
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_micro_benchmark_is_resumable_and_reports(tmp_path: Path, episodes, monkeypatch) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    prof = bench.BenchmarkProfile.from_dict(MICRO)
+    out = tmp_path / "bench"
+    done = []
+
+    def stop_after_two(run, seed) -> None:  # noqa: ANN001 - the 'kill'
+        done.append((run.run_id, seed))
+        if len(done) == 2:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        bench.run_benchmark("", out, prof, progress=False, episodes=episodes, on_run_done=stop_after_two)
+    first = sorted(out.glob("runs/*/seed*/result.json"))
+    assert [p.parent.parent.name for p in first] == sorted(r for r, _ in done)
+    stamps = {p: (p.stat().st_mtime_ns, p.read_text()) for p in first}
+    assert (out / "estimate.txt").read_text().startswith("estimated time of profile 'micro'")
+
+    trained = []
+    real_run_one = bench.run_one
+    monkeypatch.setattr(bench, "run_one", lambda ctx, run, seed, progress=True: trained.append((run.run_id, seed))
+                        or real_run_one(ctx, run, seed, progress))
+    result = bench.run_benchmark("", out, prof, progress=False, episodes=episodes)
+    for p, stamp in stamps.items():  # completed entries were skipped, not redone
+        assert (p.stat().st_mtime_ns, p.read_text()) == stamp
+    assert trained and not set(trained) & set(done)
+    assert "result present, skipped" in (out / "benchmark.log").read_text()
+    # every entry: 5 main + 1 ablation at seed 0, seed 1 for FDN and the best baseline
+    entries = sorted((p.parent.parent.name, p.parent.name) for p in out.glob("runs/*/seed*/result.json"))
+    assert len(entries) == 8 and ("fdn", "seed1") in entries
+    record = json.loads((out / "benchmark.json").read_text())
+    assert record["config_hash"] and "package_version" in record["code_version"] and record["resumed"]
+    for name in ("results.md", "tableII_wrmse.csv", "tableIII_prmse.csv", "tableIV_crps.csv",
+                 "tableV_ablation.csv", "calibration.csv", "efficiency.csv", "figures/horizon_curves.png",
+                 "figures/pit_histograms.png", "figures/fig6_reconstructions.png"):
+        assert (out / name).is_file(), name
+    md = (out / "results.md").read_text()
+    assert "GPR (mean only, as the authors)" in md and "GPR (with its variance)" in md and "w/o ResHead" in md
+    assert result["report"] == out / "results.md"
+
+    # the metrics are estimator.metrics' (compare with the evaluator on the same checkpoint)
+    from estimator.evaluate import evaluate_forecaster
+    from estimator.forecaster import load
+
+    res = json.loads((out / "runs/fdn/seed0/result.json").read_text())
+    fc = load(out / res["checkpoint"])
+    test = [e for e in episodes if e.name in record["split"]["test"]]
+    ref = evaluate_forecaster(fc, test, (100, 1000))
+    for ms in ("100", "1000"):
+        for metric in ("wrmse", "prmse", "crps"):
+            assert res["scored"]["delays"][ms][metric]["F"] == pytest.approx(ref.model[int(ms)].to_dict()[metric]["F"],
+                                                                            rel=1e-9)
+    assert bench.evaluate_reconstructions is __import__("estimator.metrics").metrics.evaluate_reconstructions
+    # every window of every test episode was scored
+    assert res["n_windows"] == sum(e.n_samples - 199 for e in test)
+
+    # a different configuration is refused in the same results directory
+    other = bench.BenchmarkProfile.from_dict({**MICRO, "seeds": [5]})
+    with pytest.raises(RuntimeError, match="config_hash"):
+        bench.run_benchmark("", out, other, progress=False, episodes=episodes)
+
+
+def test_the_test_loader_drops_no_sample(episodes) -> None:
+    stats = compute_norm_stats(episodes[:2])
+    windows = WindowDataset(episodes, stats, 100, 100, stride=1)
+    loader = WindowLoader(windows, batch_size=37, shuffle=False, drop_last=False, decompose=False)
+    counted = sum(len(b) for b in loader)
+    assert counted == len(windows) == sum(e.n_samples - 199 for e in episodes) == loader.samples_returned
+    assert len(windows) % 37 != 0  # the last partial batch is really there
+
+
+@pytest.mark.parametrize("name", ["quick", "standard", "paper"])
+def test_shipped_profiles_load_and_meet_their_scope(name: str) -> None:
+    prof = bench.load_profile(name)
+    runs = bench.plan_runs(prof)
+    if name == "quick":
+        assert len(prof.seeds) == 1 and "fdn" in prof.models and len(prof.models) == 5 and not prof.ablations
+    else:
+        assert len(prof.models) == 11 and len(prof.ablations) == 7 and len(runs) == 18
+    if name == "standard":
+        assert len(prof.seeds + prof.extra_seeds) >= 2 and prof.best_baselines == 3
+    if name == "paper":
+        assert prof.seeds == [0, 1, 2] and prof.authors_lr and prof.train["window_stride"] == 1
+        assert prof.train.get("max_steps_per_epoch") is None and prof.train["epochs"] == 5
+
+
+def test_estimate_uses_measured_throughput() -> None:
+    prof = bench.load_profile("quick")
+    runs = bench.plan_runs(prof)
+    cal = {r.model: {"train_samples_per_s": 100.0, "eval_windows_per_s": 1000.0, "latency_ms": 1.0} for r in runs}
+    total, rows = bench.estimate_seconds(prof, runs, cal, lambda stride: 100_000 // stride, 10_000)
+    fast = {m: {**v, "train_samples_per_s": 200.0} for m, v in cal.items()}
+    total_fast, _ = bench.estimate_seconds(prof, runs, fast, lambda stride: 100_000 // stride, 10_000)
+    assert len(rows) == len(runs) and total_fast < total
+
+
+def test_profile_errors_name_the_key(tmp_path: Path) -> None:
+    with pytest.raises(KeyError, match="bogus"):
+        bench.BenchmarkProfile.from_dict({"bogus": 1})
+    with pytest.raises(KeyError, match="not_a_model"):
+        bench.BenchmarkProfile.from_dict({"models": ["not_a_model"]})
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump({"models": ["fdn"], "ablations": ["wo_fef"]}))
+    assert bench.load_profile(str(path)).ablations == ["wo_fef"]
+    with pytest.raises(FileNotFoundError, match="not a shipped profile"):
+        bench.load_profile("nope")
