@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import argparse
 
+from estimator.commands import cli_description
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``benchmark`` sub-parser."""
     parser = subparsers.add_parser("benchmark", help="train and score FDN, the baselines and the ablations "
-                                   "(paper Tables II-V)", description=__doc__,
+                                   "(paper Tables II-V)", description=cli_description(__doc__),
                                    formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", required=True, help="dataset directory (manifest.json + episode files)")
     parser.add_argument("--out", required=True, help="results directory (resumed if it holds the same benchmark)")
