@@ -99,17 +99,20 @@ class WrenchSource(Protocol):
         ...
 
 
-def supports_stream_ids(source: Any) -> bool:
-    """True when ``source.update`` accepts the optional ``stream_ids`` keyword (see :class:`WrenchSource`)."""
+def _accepts(fn: Callable, keyword: str) -> bool:
+    """True when callable ``fn`` takes the keyword argument ``keyword`` (or ``**kwargs``)."""
     import inspect
 
-    if isinstance(source, GuardedSource):
-        return True
     try:
-        params = inspect.signature(source.update).parameters
+        params = inspect.signature(fn).parameters
     except (TypeError, ValueError):
         return False
-    return "stream_ids" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    return keyword in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+
+
+def supports_stream_ids(source: Any) -> bool:
+    """True when ``source.update`` accepts the optional ``stream_ids`` keyword (see :class:`WrenchSource`)."""
+    return isinstance(source, GuardedSource) or _accepts(source.update, "stream_ids")
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -571,8 +574,9 @@ class GuardedSource:
         self._has_good[mask] = False
         self._out_mean[mask], self._out_std[mask] = 0.0, self.prior_std
         self._out_valid[mask], self._out_warm[mask] = False, False
+        accepted = {k: v for k, v in kwargs.items() if _accepts(self.source.reset, k)}
         try:
-            self.source.reset(stream_ids, **kwargs)
+            self.source.reset(stream_ids, **accepted)
         except Exception as exc:  # noqa: BLE001 - the guard's purpose
             self._fail(f"reset raised {type(exc).__name__}: {exc}")
 

@@ -10,15 +10,22 @@ id                             entry point                                defaul
 
 Each YAML file holds the env's constructor keywords plus ``max_episode_steps`` (the ``TimeLimit``; null for
 none). ``gymnasium.make(id, **kwargs)`` merges ``kwargs`` over the YAML defaults.
+
+Every id is registered through :func:`fdn_env.wrappers.make_env`, so ``gymnasium.make(id, wrench_source="fdn")``
+(or ``"sensor"``, ``"delayed"``, ``"none"``; plus ``wrench_horizons_s``, ``wrench_flatten``,
+``wrench_source_kwargs``) gives the env wrapped in :class:`fdn_env.wrappers.WrenchObservation`; without
+``wrench_source`` it is the bare env.
 """
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import gymnasium
 
 from configs import load_yaml
+from fdn_env.wrappers import make_env
 
 __all__ = ["ENV_SPECS", "register_envs", "env_defaults"]
 
@@ -45,4 +52,5 @@ def register_envs() -> None:
         if env_id in gymnasium.registry:
             continue
         kwargs, max_steps = env_defaults(env_id)
-        gymnasium.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps, kwargs=kwargs)
+        creator = functools.partial(make_env, entry_point)  # picklable (make_vec async workers)
+        gymnasium.register(id=env_id, entry_point=creator, max_episode_steps=max_steps, kwargs=kwargs)
