@@ -71,6 +71,7 @@ class ClosedLoopConfig:
         episode_seconds: feed phase per episode, s (None: the env's default).
         checkpoint: FDN checkpoint (path or "default").
         fdn_horizon_s: FDN forecast horizon used by the controller and the fusion, s.
+        fused_primary: the learned source the ``fused`` row fuses with the observer (a registered name).
         policies_dir: directory of trained SB3 policies (``*.zip``) to add as rows, or None.
         dropout_at_s, dropout_s, dropout_mode: estimator dropout window (None: none), s, s, nan|missing|raise.
         gains: impedance gain overrides (fields of ``ImpedanceGains``).
@@ -85,6 +86,7 @@ class ClosedLoopConfig:
     episode_seconds: float | None = None
     checkpoint: str = "default"
     fdn_horizon_s: float = 0.1
+    fused_primary: str = "fdn"
     policies_dir: str | None = None
     dropout_at_s: float | None = None
     dropout_s: float = 0.5
@@ -173,8 +175,9 @@ def run_episode(env: Any, policy: Any, source: Any | None, seed: int, options: d
 
     Returns:
         dict with ``metrics`` (contract §5 + ``nis_*`` when the source logs NIS + timing) and ``traces``
-        (per tick: ``t``, ``normal_force``, ``setpoint``, ``estimate``, ``estimate_std``, ``valid``, ``action``,
-        ``contact``, arrays).
+        (per tick: ``t``, ``normal_force``, ``setpoint``, ``estimate`` (normal force of the source's estimate, N),
+        ``estimate_std``, ``valid``, ``action``, ``contact``, ``depth_error``, ``over_limit`` and the impedance
+        controller's infeed ``speed_limit`` (m/s, NaN for other policies); arrays).
     """
     from fdn_env.envs.force_grinding_env import normal_force
 
@@ -187,7 +190,7 @@ def run_episode(env: Any, policy: Any, source: Any | None, seed: int, options: d
     base = env.unwrapped
     dt = float(base.dt)
     tr: dict[str, list] = {k: [] for k in ("t", "normal_force", "setpoint", "estimate", "estimate_std", "valid",
-                                           "action", "contact", "depth_error")}
+                                           "action", "contact", "depth_error", "speed_limit", "over_limit")}
     fn, sp, contact, depth_err = [], [], [], []
     episode_start = np.ones(1, dtype=bool)
     state = None
@@ -223,6 +226,10 @@ def run_episode(env: Any, policy: Any, source: Any | None, seed: int, options: d
         tr["action"].append(float(np.asarray(action).reshape(-1)[0]))
         tr["contact"].append(bool(info["contact"]))
         tr["depth_error"].append(float(info["depth_error"]))
+        tr["over_limit"].append(bool(info["over_limit"]))
+        last = getattr(policy, "last", None)
+        tr["speed_limit"].append(float(last["speed_limit"][0]) if isinstance(last, dict) and "speed_limit" in last
+                                 else np.nan)
         if not info.get("static", False):
             fn.append(info["normal_force"])
             sp.append(info["force_setpoint"])
@@ -293,7 +300,8 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
         elif name == "fdn":
             src = make_source("fdn", forecaster=cfg.checkpoint, horizons_s=hs, static_s=static_s)
         elif name == "fused":
-            src = make_source("fused", forecaster=cfg.checkpoint, horizons_s=hs, static_s=static_s)
+            extra = {"forecaster": cfg.checkpoint} if cfg.fused_primary == "fdn" else {}
+            src = make_source("fused", primary=cfg.fused_primary, horizons_s=hs, static_s=static_s, **extra)
             # the dropout hits the learned estimator only: the fusion coasts on the observer
             src.primary = _dropped(cfg, src.primary, dt)
             return _guard(src)

@@ -1,21 +1,29 @@
 """Kalman fusion of a learned wrench forecast (FDN) with the model-based observer, as a wrench source.
 
-One :class:`filterpy.kalman.KalmanFilter` per stream over the state ``x = [w (6), ẇ (6)]`` (wrench in the base
-frame, sensor convention, and its rate; N, Nm, N/s, Nm/s), a constant-rate model
+One :class:`filterpy.kalman.KalmanFilter` per stream over the state ``x = [w (6), ẇ (6), b (3)]`` (wrench in the
+base frame, sensor convention, its rate, and the slowly varying bias of the model observer on fx, fz, my; N, Nm,
+N/s, Nm/s), a constant-rate model with a random-walk bias
 
-    ``x_{k+1} = F x_k + noise``,  ``F = [[I, dt I], [0, I]]``,  ``Q = Q_dwn(dt) ⊗ diag(σ_j²)``
+    ``w_{k+1} = w_k + dt ẇ_k``,  ``ẇ_{k+1} = ẇ_k + noise``,  ``b_{k+1} = b_k + noise``
 
-(``filterpy.common.Q_discrete_white_noise`` of a piecewise-constant rate change with std ``rate_noise`` per
-component — the wrench is vibration rich, so σ is large and the filter follows the measurements within tens of ms).
+(wrench/rate noise ``filterpy.common.Q_discrete_white_noise`` ⊗ ``diag(rate_noise²)``; bias noise ``bias_noise²
+dt``). The state is the *low-frequency* wrench a force controller regulates: the cutting force's broadband
+fluctuation (tens of N at 2–15 Hz) is not modelled but treated as measurement noise through ``std_floor`` (25 N /
+5 Nm by default, the fluctuation level of the simulated normal force), so the reported std is that of the smoothed
+wrench, smaller than the instantaneous error against the raw force. The bias
+state is what lets the filter coast on the observer: while the learned estimate is present the observer's error
+(dominated by the unmeasured chamber-pressure level, see :mod:`policies.observer`) is learnt as ``b``; when the
+learned estimate drops out, the observer corrected by ``b`` carries fx, fz, my.
 Two measurements per tick, each used only when its source reports ``valid``:
 
 * **primary** (FDN): the delay-compensated forecast at horizon ``h`` = ``primary.horizons_s[primary_horizon]``,
-  a measurement of ``w(t + h) ≈ w + h ẇ`` → ``H = [I, h I]`` (all 6 components), with per-step covariance
+  a measurement of ``w(t + h) ≈ w + h ẇ`` → ``H = [I, h I, 0]`` (all 6 components; for a zero-order-hold source
+  such as the sensor ``h`` is ``−delay_s`` instead, ``primary_lead_s``), with per-step covariance
   ``R_t = diag(max(inflation · σ_FDN,t, floor)²)`` from the FDN's own predicted std. ``std_inflation`` (default
   1.5) compensates the typical over-confidence of learned variances; ``std_floor`` (N / Nm per component) keeps a
   near-zero predicted std from locking the filter. Both are reported with the NIS so they can be re-tuned;
 * **observer**: the model-based observer (:mod:`policies.observer`), which sees only fx, fz, my, lagged by
-  ``observer_lag_s`` → ``H = [I_obs, −lag I_obs]`` (3 rows), ``R = diag(observer std²)``.
+  ``observer_lag_s`` and biased → ``H = [I_obs, −lag I_obs, I]`` (3 rows), ``R = diag(observer_noise_std²)``.
 
 filterpy 2.0.0 trap: ``KalmanFilter.update`` only reshapes ``z`` when ``H`` is None; here ``H`` and ``R`` change
 every step, so ``z`` is always passed as a column vector ``(dim_z, 1)``.
@@ -71,7 +79,12 @@ class FusionConfig:
         std_inflation: multiplier on the primary's predicted std (>= 1 for over-confident forecasts).
         std_floor: lower bound on the primary's measurement std, N | Nm.
         observer_lag_s: effective delay of the observer estimate, s (measurement ``w(t − lag)``).
-        observer_std: observer measurement std (fx, fz, my), None = the observer source's reported std.
+        primary_lead_s: time offset of the primary's measurement, s (None: its horizon for a forecaster, minus its
+            ``delay_s`` for a zero-order-hold source — one with ``privileged`` True, i.e. the sensor).
+        observer_noise_std: observer measurement noise std (fx, fz, my) about its bias, N | Nm (None: half the
+            observer source's reported std).
+        bias_noise: random-walk std of the observer bias per √s (fx, fz, my), N/√s | Nm/√s.
+        initial_bias_std: initial std of the observer bias (fx, fz, my), N | Nm (None: the observer's reported std).
         initial_rate_std: initial std of ẇ, N/s | Nm/s.
         prior_std: std reported before the filter is initialised, N | Nm.
         max_coast_s: the estimate stays ``valid`` this long without any measurement, s.
@@ -79,12 +92,15 @@ class FusionConfig:
     """
 
     dt: float = 0.01
-    rate_noise: tuple[float, ...] | float = (3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0)
+    rate_noise: tuple[float, ...] | float = (300.0, 300.0, 300.0, 60.0, 60.0, 60.0)
     primary_horizon: int = 0
     std_inflation: float = 1.5
-    std_floor: tuple[float, ...] | float = (5.0, 5.0, 5.0, 1.0, 1.0, 1.0)
+    std_floor: tuple[float, ...] | float = (25.0, 25.0, 25.0, 5.0, 5.0, 5.0)
     observer_lag_s: float = 0.04
-    observer_std: tuple[float, float, float] | None = None
+    primary_lead_s: float | None = None
+    observer_noise_std: tuple[float, float, float] | None = None
+    bias_noise: tuple[float, float, float] = (20.0, 20.0, 5.0)
+    initial_bias_std: tuple[float, float, float] | None = None
     initial_rate_std: tuple[float, ...] | float = (500.0, 500.0, 500.0, 50.0, 50.0, 50.0)
     prior_std: tuple[float, ...] | float = (300.0, 300.0, 300.0, 50.0, 50.0, 50.0)
     max_coast_s: float = 1.0
@@ -103,10 +119,15 @@ class FusionConfig:
             raise ValueError(f"FusionConfig.primary_horizon must be an index >= 0, got {self.primary_horizon!r}")
         for name in ("rate_noise", "std_floor", "initial_rate_std", "prior_std"):
             _six(getattr(self, name), name)
-        if self.observer_std is not None:
-            o = np.asarray(self.observer_std, dtype=float)
+        for name in ("observer_noise_std", "bias_noise", "initial_bias_std"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            o = np.asarray(v, dtype=float)
             if o.shape != (3,) or not np.all(np.isfinite(o)) or np.any(o <= 0):
-                raise ValueError(f"FusionConfig.observer_std must be 3 finite values > 0, got {self.observer_std!r}")
+                raise ValueError(f"FusionConfig.{name} must be 3 finite values > 0, got {v!r}")
+        if self.primary_lead_s is not None and not math.isfinite(self.primary_lead_s):
+            raise ValueError(f"FusionConfig.primary_lead_s must be finite or None, got {self.primary_lead_s!r}")
 
     def as_dict(self) -> dict:
         """JSON-serialisable settings."""
@@ -201,7 +222,12 @@ class FusedSource:
             if cfg.primary_horizon >= len(hs):
                 raise ValueError(f"FusionConfig.primary_horizon {cfg.primary_horizon} out of range for the primary's "
                                  f"{len(hs)} horizons {hs}")
-            self.primary_lead_s = float(hs[cfg.primary_horizon])
+            if cfg.primary_lead_s is not None:
+                self.primary_lead_s = float(cfg.primary_lead_s)
+            elif getattr(self.primary, "privileged", False):  # a sensor: zero-order hold of w(t − delay)
+                self.primary_lead_s = -float(getattr(self.primary, "delay_s", 0.0))
+            else:
+                self.primary_lead_s = float(hs[cfg.primary_horizon])
         else:
             self.primary_lead_s = 0.0
         base = tuple(self.primary.horizons_s) if self.primary is not None else tuple(self.observer.horizons_s)
@@ -209,17 +235,25 @@ class FusedSource:
         dt = cfg.dt
         self._rate_var = _six(cfg.rate_noise, "rate_noise") ** 2
         q2 = Q_discrete_white_noise(dim=2, dt=dt, var=1.0)  # [[dt⁴/4, dt³/2], [dt³/2, dt²]]
-        self._Q = np.kron(q2, np.diag(self._rate_var))
-        self._F = np.block([[np.eye(6), dt * np.eye(6)], [np.zeros((6, 6)), np.eye(6)]])
+        self._Q = np.zeros((15, 15))
+        self._Q[:12, :12] = np.kron(q2, np.diag(self._rate_var))
+        self._Q[12:, 12:] = np.diag(np.asarray(cfg.bias_noise, dtype=np.float64) ** 2 * dt)
+        self._F = np.eye(15)
+        self._F[:6, 6:12] = dt * np.eye(6)
         self._floor = _six(cfg.std_floor, "std_floor")
         self._prior = _six(cfg.prior_std, "prior_std")
         self._rate0 = _six(cfg.initial_rate_std, "initial_rate_std")
         lead = self.primary_lead_s
-        self._H_primary = np.hstack([np.eye(6), lead * np.eye(6)])
+        self._H_primary = np.hstack([np.eye(6), lead * np.eye(6), np.zeros((6, 3))])
         sel = np.zeros((3, 6))
         sel[np.arange(3), OBSERVED] = 1.0
-        self._H_obs = np.hstack([sel, -cfg.observer_lag_s * sel])
-        self._obs_std = None if cfg.observer_std is None else np.asarray(cfg.observer_std, dtype=np.float64)
+        self._H_obs = np.hstack([sel, -cfg.observer_lag_s * sel, np.eye(3)])
+        obs_std = (np.asarray(self.observer.config.std, dtype=np.float64)[list(OBSERVED)]
+                   if self.observer is not None and hasattr(self.observer, "config")
+                   else self._prior[list(OBSERVED)])
+        self._obs_noise = (0.5 * obs_std if cfg.observer_noise_std is None
+                           else np.asarray(cfg.observer_noise_std, dtype=np.float64))
+        self._bias0 = obs_std if cfg.initial_bias_std is None else np.asarray(cfg.initial_bias_std, dtype=np.float64)
         self._max_coast = max(int(round(cfg.max_coast_s / dt)), 1)
         self.filters = [self._new_filter() for _ in range(self.n_streams)]
         self._init = np.zeros(self.n_streams, dtype=bool)
@@ -228,10 +262,10 @@ class FusedSource:
         self.last_nis = np.full(self.n_streams, np.nan)
 
     def _new_filter(self) -> KalmanFilter:
-        kf = KalmanFilter(dim_x=12, dim_z=9)
+        kf = KalmanFilter(dim_x=15, dim_z=9)
         kf.F = self._F.copy()
         kf.Q = self._Q.copy()
-        kf.P = np.diag(np.concatenate([self._prior, self._rate0]) ** 2)
+        kf.P = np.diag(np.concatenate([self._prior, self._rate0, self._bias0]) ** 2)
         return kf
 
     # --------------------------------------------------------------------------------------------
@@ -268,8 +302,7 @@ class FusedSource:
                 used[0] = True
         if obs is not None and bool(np.asarray(obs.valid)[i]):
             m = np.asarray(obs.mean, dtype=np.float64)[i, 0, list(OBSERVED)]
-            s = (self._obs_std if self._obs_std is not None
-                 else np.asarray(obs.std, dtype=np.float64)[i, 0, list(OBSERVED)])
+            s = self._obs_noise
             if np.all(np.isfinite(m)) and np.all(np.isfinite(s)) and np.all(s > 0):
                 zs.append(m)
                 hs.append(self._H_obs)
@@ -324,8 +357,8 @@ class FusedSource:
             P = self.filters[i].P
             if self._init[i]:
                 for k, h in enumerate(hs):
-                    mean[i, k] = x[:6] + h * x[6:]
-                    var = np.diag(P)[:6] + 2.0 * h * np.diag(P[:6, 6:]) + h * h * np.diag(P)[6:]
+                    mean[i, k] = x[:6] + h * x[6:12]
+                    var = np.diag(P)[:6] + 2.0 * h * np.diag(P[:6, 6:12]) + h * h * np.diag(P)[6:12]
                     std[i, k] = np.sqrt(np.maximum(var, 0.0))
             else:
                 std[i] = self._prior
@@ -339,8 +372,10 @@ class FusedSource:
         info = Hw.T @ Ri @ Hw + np.diag(1.0 / self._prior**2)
         cov = np.linalg.inv(info)
         w = cov @ (Hw.T @ Ri @ z)
-        kf.x = np.concatenate([w, np.zeros(6)]).reshape(-1, 1)
-        kf.P = np.block([[cov, np.zeros((6, 6))], [np.zeros((6, 6)), np.diag(self._rate0**2)]])
+        kf.x = np.concatenate([w, np.zeros(9)]).reshape(-1, 1)
+        P = np.diag(np.concatenate([np.zeros(6), self._rate0, self._bias0]) ** 2)
+        P[:6, :6] = cov
+        kf.P = P
 
 
 def make_fused_source(

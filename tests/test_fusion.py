@@ -57,7 +57,7 @@ def _run(fused, n):
 def test_consistent_nis_and_inverse_variance_weighting():
     primary = FakeSource(_const(TRUTH), [20, 20, 20, 5, 5, 5], seed=1, horizons_s=(0.0,))
     observer = FakeSource(_const(TRUTH), [200, 150, 200, 50, 60, 50], seed=2, observed=(0, 2, 4))
-    cfg = FusionConfig(std_inflation=1.0, std_floor=0.1, observer_std=(200.0, 200.0, 60.0), observer_lag_s=0.0,
+    cfg = FusionConfig(std_inflation=1.0, std_floor=0.1, observer_noise_std=(200.0, 200.0, 60.0), observer_lag_s=0.0,
                        rate_noise=50.0)
     fused = FusedSource(primary, observer, config=cfg)
     ests = _run(fused, 3000)
@@ -86,7 +86,7 @@ def test_bad_std_makes_nis_inconsistent():
 def test_primary_dropout_coasts_on_observer(mode):
     primary = FakeSource(_const(TRUTH), [15, 15, 15, 4, 4, 4], seed=4, horizons_s=(0.1,))
     observer = FakeSource(_const(TRUTH), [100, 150, 100, 50, 30, 50], seed=5, observed=(0, 2, 4))
-    fused = FusedSource(primary, observer, config=FusionConfig(observer_std=(100.0, 100.0, 30.0)))
+    fused = FusedSource(primary, observer, config=FusionConfig(observer_noise_std=(100.0, 100.0, 30.0)))
     before = _run(fused, 300)[-1]
     primary.fail = mode
     during = _run(fused, 50)  # 0.5 s dropout
@@ -97,7 +97,7 @@ def test_primary_dropout_coasts_on_observer(mode):
     assert all(np.all(np.isfinite(e.mean)) and np.all(np.isfinite(e.std)) for e in during)
     # covariance grows during the dropout, most on what nobody measures (fy, mx, mz)
     assert np.all(during[-1].std[0, 0] > before.std[0, 0])
-    assert np.all(during[-1].std[0, 0, [1, 3, 5]] > 3 * before.std[0, 0, [1, 3, 5]])
+    assert np.all(during[-1].std[0, 0, [1, 3, 5]] > 2 * before.std[0, 0, [1, 3, 5]])
     assert np.all(np.abs(during[-1].mean[0, 0, [0, 2]] - TRUTH[[0, 2]]) < 120.0)
     np.testing.assert_allclose(after.std[0, 0], before.std[0, 0], rtol=0.2)
 
@@ -116,8 +116,8 @@ def test_state_stays_a_column_vector():
     primary = FakeSource(_const(TRUTH), 10.0, seed=7)
     fused = FusedSource(primary, None)
     _run(fused, 5)
-    assert fused.filters[0].x.shape == (12, 1)
-    assert fused.filters[0].P.shape == (12, 12)
+    assert fused.filters[0].x.shape == (15, 1)
+    assert fused.filters[0].P.shape == (15, 15)
 
 
 def test_nis_consistency_on_chi2_samples():

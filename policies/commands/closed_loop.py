@@ -34,6 +34,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--seconds", type=float, default=None, help="feed phase per episode, s (env default)")
     parser.add_argument("--checkpoint", default="default", help="FDN checkpoint directory or 'default'")
     parser.add_argument("--horizon", type=float, default=0.1, help="FDN forecast horizon used, s (%(default)s)")
+    parser.add_argument("--fused-primary", default="fdn", help="source the fused row fuses with the observer")
     parser.add_argument("--policies", default=None, help="directory of trained SB3 policies (*.zip) to add as rows")
     parser.add_argument("--dropout-at", type=float, default=None, help="estimator dropout start, s (none)")
     parser.add_argument("--dropout-s", type=float, default=0.5, help="dropout length, s (%(default)s)")
@@ -58,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = ClosedLoopConfig(
         rows=tuple(args.rows or DEFAULT_ROWS), sessions=tuple(args.sessions), episodes=args.episodes,
         seed0=args.seed, episode_seconds=args.seconds, checkpoint=args.checkpoint, fdn_horizon_s=args.horizon,
+        fused_primary=args.fused_primary,
         policies_dir=args.policies, dropout_at_s=args.dropout_at, dropout_s=args.dropout_s,
         dropout_mode=args.dropout_mode, gains=json.loads(args.gains) if args.gains else {},
         figure_episodes=args.figures,

@@ -1,0 +1,97 @@
+"""Closed-loop harness (policies/closed_loop.py), the force metrics (policies/force_metrics.py) and graceful
+degradation under estimator dropout (NaN / missing samples for 0.5 s, a source that raises)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from policies.closed_loop import (
+    ClosedLoopConfig,
+    _make_env,
+    build_rows,
+    format_table,
+    run_closed_loop,
+    run_episode,
+    summarise_rows,
+)
+from policies.force_metrics import METRIC_DESCRIPTIONS, METRIC_KEYS, episode_force_metrics
+
+
+def test_episode_force_metrics_values():
+    f = np.array([0.0, 100.0, 150.0, 350.0, 100.0])
+    sp = np.full(5, 100.0)
+    contact = np.array([False, True, True, True, True])
+    m = episode_force_metrics(f, sp, contact, 2e-6, np.array([0.0, 1e-3, -1e-3, 0.0, 0.0]), 0.01, 300.0, 5.0)
+    assert m["rms_force_error_N"] == pytest.approx(np.sqrt((0 + 50**2 + 250**2 + 0) / 4))
+    assert m["max_abs_force_error_N"] == 250.0
+    assert m["time_over_limit_s"] == pytest.approx(0.01)
+    assert m["removed_volume_cm3"] == pytest.approx(2.0)
+    assert m["rms_depth_error_mm"] == pytest.approx(np.sqrt(2 / 5))
+    assert m["return"] == 5.0
+    assert set(METRIC_KEYS) <= set(m) and set(METRIC_KEYS) <= set(METRIC_DESCRIPTIONS)
+    assert np.isnan(episode_force_metrics(f, sp, np.zeros(5, bool), 0.0, np.zeros(5), 0.01, 300.0)[
+        "rms_force_error_N"])
+    with pytest.raises(ValueError, match="setpoint has 4 samples"):
+        episode_force_metrics(f, sp[:4], contact, 0.0, np.zeros(5), 0.01, 300.0)
+
+
+@pytest.mark.parametrize("mode", ["nan", "missing", "raise"])
+def test_estimator_dropout_degrades_gracefully(mode):
+    """0.5 s dropout of the learned estimator inside the fused row: no exception, the filter coasts on the
+    observer (still valid), its std grows, the controller's infeed limit drops, no force-limit exceedance."""
+    cfg = ClosedLoopConfig(rows=("fused",), sessions=("soft",), episodes=1, episode_seconds=3.0,
+                           fused_primary="delayed", dropout_at_s=2.0, dropout_s=0.5, dropout_mode=mode,
+                           gains={"std_ref": 10.0})
+    row = build_rows(cfg)[0]
+    env = _make_env(cfg, "soft")
+    policy, source = row.make_policy(env), row.make_source(env)
+    out = run_episode(env, policy, source, seed=3, options={"force_setpoint": 200.0})
+    tr, m = out["traces"], out["metrics"]
+    t = tr["t"]
+    before = (t > 1.6) & (t < 1.99)
+    during = (t > 2.2) & (t < 2.5)
+    assert m["time_over_limit_s"] == 0.0 and not tr["over_limit"].any()
+    assert np.all(np.isfinite(tr["estimate"][t > 1.0])) and np.all(np.isfinite(tr["estimate_std"]))
+    assert tr["valid"][during].all()  # coasting on the model observer
+    assert tr["estimate_std"][during].mean() > 1.5 * tr["estimate_std"][before].mean()
+    assert tr["speed_limit"][during].mean() < 0.8 * tr["speed_limit"][before].mean()  # the controller slows
+    assert np.isfinite(m["rms_force_error_N"]) and np.isfinite(m["nis_per_dof"])
+    env.close()
+
+
+def test_run_closed_loop_writes_tables_and_resumes(tmp_path):
+    cfg = ClosedLoopConfig(rows=("sensor", "open_loop"), sessions=("soft", "stiff"), episodes=1,
+                           episode_seconds=1.5)
+    results = run_closed_loop(cfg, tmp_path, progress=False)
+    assert len(results) == 4 and {r["row"] for r in results} == {"sensor", "open_loop"}
+    files = sorted(p.name for p in (tmp_path / "episodes").glob("*.json"))
+    assert files == ["open_loop__soft__0.json", "open_loop__stiff__0.json", "sensor__soft__0.json",
+                     "sensor__stiff__0.json"]
+    md = (tmp_path / "closed_loop.md").read_text()
+    assert "| sensor | all | 2 |" in md and "lower is better" in md
+    assert (tmp_path / "closed_loop.csv").is_file() and (tmp_path / "figures" / "force_traces_soft_0.png").is_file()
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["config"]["episodes"] == 1 and "version" in config["code"]
+    stamp = (tmp_path / "episodes" / "sensor__soft__0.json").stat().st_mtime_ns
+    again = run_closed_loop(cfg, tmp_path, progress=False)  # resumed: nothing recomputed
+    assert (tmp_path / "episodes" / "sensor__soft__0.json").stat().st_mtime_ns == stamp
+    assert [r["rms_force_error_N"] for r in again] == [r["rms_force_error_N"] for r in results]
+    table = format_table(summarise_rows(results))
+    assert len(table.splitlines()) == 2 + 6  # header, rule, (2 sessions + all) x 2 rows
+
+
+@pytest.mark.slow
+def test_fdn_and_fused_rows_with_a_tiny_checkpoint(tmp_path):
+    from estimator.testing import tiny_fdn_checkpoint
+
+    ckpt = tiny_fdn_checkpoint(tmp_path / "tiny", steps=5)
+    cfg = ClosedLoopConfig(rows=("fdn", "fused"), sessions=("soft",), episodes=1, episode_seconds=2.0,
+                           checkpoint=str(ckpt))
+    results = run_closed_loop(cfg, tmp_path / "run", progress=False)
+    by_row = {r["row"]: r for r in results}
+    assert set(by_row) == {"fdn", "fused"}
+    assert np.isfinite(by_row["fused"]["nis_per_dof"]) and np.isnan(by_row["fdn"]["nis_per_dof"])
+    assert all(np.isfinite(r["rms_force_error_N"]) for r in results)
