@@ -14,6 +14,8 @@ import argparse
 import json
 from pathlib import Path
 
+from estimator.commands import cli_description
+
 __all__ = ["add_parser", "run"]
 
 
@@ -21,23 +23,25 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser = subparsers.add_parser(
         "closed-loop",
         help="closed-loop force control with each wrench source (sensor, delayed, FDN, fused, observer, open loop)",
-        description=__doc__,
+        description=cli_description(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--out", type=Path, default=Path("outputs/closed_loop"), help="results dir (%(default)s)")
+    parser.add_argument("--out", type=Path, default=Path("outputs/closed_loop"),
+                        help="results dir (default: %(default)s)")
     parser.add_argument("--rows", nargs="+", default=None,
                         help="rows: sensor delayed fdn fused observer open_loop or any registered source name "
                              "(default: those six)")
     parser.add_argument("--sessions", nargs="+", default=["soft", "stiff"], choices=["soft", "stiff"])
-    parser.add_argument("--episodes", type=int, default=10, help="seeded episodes per session (%(default)s)")
-    parser.add_argument("--seed", type=int, default=0, help="first seed (%(default)s)")
+    parser.add_argument("--episodes", type=int, default=10, help="seeded episodes per session (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="first seed (default: %(default)s)")
     parser.add_argument("--seconds", type=float, default=None, help="feed phase per episode, s (env default)")
     parser.add_argument("--checkpoint", default="default", help="FDN checkpoint directory or 'default'")
-    parser.add_argument("--horizon", type=float, default=0.1, help="FDN forecast horizon used, s (%(default)s)")
+    parser.add_argument("--horizon", type=float, default=0.1,
+                        help="FDN forecast horizon used, s (default: %(default)s)")
     parser.add_argument("--fused-primary", default="fdn", help="source the fused row fuses with the observer")
     parser.add_argument("--policies", default=None, help="directory of trained SB3 policies (*.zip) to add as rows")
     parser.add_argument("--dropout-at", type=float, default=None, help="estimator dropout start, s (none)")
-    parser.add_argument("--dropout-s", type=float, default=0.5, help="dropout length, s (%(default)s)")
+    parser.add_argument("--dropout-s", type=float, default=0.5, help="dropout length, s (default: %(default)s)")
     parser.add_argument("--dropout-mode", default="nan", choices=["nan", "missing", "raise"])
     parser.add_argument("--gains", default=None, help='JSON of impedance gain overrides, e.g. \'{"ki": 1e-4}\'')
     parser.add_argument("--figures", type=int, default=1, help="episodes per session with a trace figure")
