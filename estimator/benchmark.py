@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import hashlib
 import json
 import logging
@@ -42,7 +43,7 @@ import numpy as np
 import torch
 
 from estimator.data import EpisodeArrays, NormStats, WindowDataset, compute_norm_stats
-from estimator.evaluate import all_horizon_metrics, reconstruct
+from estimator.evaluate import EpisodeReconstruction, all_horizon_metrics, centre_segment, reconstruct
 from estimator.forecaster import Forecaster
 from estimator.metrics import EpisodePrediction, evaluate_reconstructions
 
@@ -108,6 +109,9 @@ class BenchmarkProfile:
     """horizon steps of the per-horizon error curves."""
     ablation_all_horizons: bool = True
     """score FDN and its ablations over all horizon steps (Table V protocol)."""
+    ablation_segment_s: float | None = None
+    """None = Table V on the whole test episodes; a number = on the centred segment of that many seconds of windows
+    of each test episode (CPU budget: the ablations are scored only for Table V; FDN's Tables II-IV stay whole)."""
     latency_reps: int = 200
     """timed batch-1 forward passes per model (after 10 warm-up passes, 1 thread)."""
     eval_batch_size: int = 512
@@ -297,7 +301,7 @@ def batch1_latency_ms(forecaster: Forecaster, reps: int, warmup: int = 10) -> di
 
 
 def calibrate(models: Sequence[str], windows: WindowDataset, profile: BenchmarkProfile, min_seconds: float = 1.0,
-              max_steps: int = 30) -> dict[str, dict[str, float]]:
+              max_steps: int = 30, device: str = "cpu") -> dict[str, dict[str, float]]:
     """Measured training samples/s (batch from the profile, real windows) and inference windows/s per model.
 
     A few optimisation steps per model (2 warm-up, then until ``min_seconds`` or ``max_steps``) and two
@@ -324,6 +328,8 @@ def calibrate(models: Sequence[str], windows: WindowDataset, profile: BenchmarkP
             model.set_input_stats(windows.stats, *absolute_position_stats(windows.episodes))
             model.prepare_training(windows, 0)
             objective = model.training_loss
+        dev = torch.device(device)
+        model.to(dev)
         opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-5)
         model.train()
         steps, t_start = 0, None
@@ -332,7 +338,13 @@ def calibrate(models: Sequence[str], windows: WindowDataset, profile: BenchmarkP
                 t_start = time.perf_counter()
             idx = rng.integers(0, len(windows), batch_size)
             batch = windows.batch(idx, decompose=name == "fdn")
+            if dev.type != "cpu":
+                batch = dataclasses.replace(batch, **{k: getattr(batch, k).to(dev) for k in
+                                                      ("x", "y", "y_trend", "y_res", "y_now")
+                                                      if getattr(batch, k) is not None})
             loss, _ = objective(batch)
+            if dev.type == "cuda":
+                torch.cuda.synchronize(dev)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -340,6 +352,7 @@ def calibrate(models: Sequence[str], windows: WindowDataset, profile: BenchmarkP
             if t_start is not None and (time.perf_counter() - t_start >= min_seconds or steps - 2 >= max_steps):
                 break
         train_rate = (steps - 2) * batch_size / (time.perf_counter() - t_start)
+        model.to("cpu")
         model.eval()
         fc = Forecaster(model, cfg, windows.stats)
         n_eval = min(len(windows), profile.eval_batch_size)
@@ -363,29 +376,40 @@ def _train_samples(cfg, n_windows: int) -> int:  # noqa: ANN001 - TrainConfig
     return steps_per_epoch * cfg.epochs * cfg.batch_size
 
 
-#: fixed overheads of one (run, seed) in s: model build, checkpoint writes, metrics, latency timing
-RUN_OVERHEAD_S = 15.0
-ALL_HORIZON_OVERHEAD_S = 60.0
+#: fixed overhead of one (run, seed) in s (model build, checkpoint writes and reads)
+RUN_OVERHEAD_S = 5.0
+#: metric cost per scored (window, horizon) pair in s (estimator.metrics on this machine: ~0.2 s per 150k windows)
+METRIC_S_PER_WINDOW = 1.5e-6
 
 
 def estimate_seconds(profile: BenchmarkProfile, runs: Sequence[RunSpec], calibration: dict[str, dict[str, float]],
                      n_train_windows_by_stride: Callable[[int], int], n_test_windows: int,
-                     data_dir: str = "") -> tuple[float, list[tuple[str, int, float]]]:
+                     data_dir: str = "", n_table5_windows: int | None = None,
+                     ) -> tuple[float, list[tuple[str, int, float]]]:
     """Estimated wall time of the whole profile and per (run, seed) rows ``(run_id, seed, seconds)``.
 
-    Training time = trained samples / measured samples/s; scoring time = test windows / measured windows/s plus
-    fixed overheads; the extra seeds are counted for FDN and the ``best_baselines`` slowest candidates (an upper
-    bound: the best ones are known only after the first seeds).
+    Training time = trained samples / measured samples/s; scoring time = scored windows / measured windows/s
+    (the CNN's exact sliding evaluation: / 50) + metric and fixed overheads + the latency loop; the extra seeds
+    are counted for FDN and the ``best_baselines`` slowest candidates (an upper bound: the best ones are known only
+    after the first seeds).
     """
     rows = []
+    n5 = n_test_windows if n_table5_windows is None else n_table5_windows
+    n_curves = len(profile.curve_horizons) + len(profile.delays_ms)
 
     def one(run: RunSpec, seed: int) -> float:
         cfg = train_config_for(profile, run, seed, Path("."), data_dir)
         cal = calibration[run.model]
         train_s = _train_samples(cfg, n_train_windows_by_stride(cfg.window_stride)) / cal["train_samples_per_s"]
-        eval_s = n_test_windows / cal["eval_windows_per_s"] + RUN_OVERHEAD_S
-        if run.table == "ablation" or (run.model == "fdn" and profile.ablations and profile.ablation_all_horizons):
-            eval_s += ALL_HORIZON_OVERHEAD_S
+        rate = cal["eval_windows_per_s"] * (50.0 if run.model == "cnn" else 1.0)
+        table5 = profile.ablation_all_horizons and run.model == "fdn" and (run.table == "ablation"
+                                                                          or bool(profile.ablations))
+        separate = table5 and profile.ablation_segment_s is not None
+        eval_s = RUN_OVERHEAD_S
+        if not (run.table == "ablation" and separate):
+            eval_s += n_test_windows / rate + METRIC_S_PER_WINDOW * n_test_windows * n_curves
+        if table5:
+            eval_s += (n5 / rate if separate else 0.0) + METRIC_S_PER_WINDOW * n5 * 100
         eval_s += (profile.latency_reps + 10) * cal.get("latency_ms", 10.0) / 1e3
         return train_s + eval_s
 
@@ -413,6 +437,44 @@ def _report_dict(report) -> dict[str, Any]:  # noqa: ANN001 - MetricReport
     return out
 
 
+def sliding_reconstruct(forecaster: Forecaster, episodes: Sequence[EpisodeArrays],
+                        delays_steps: Sequence[int]) -> list[EpisodeReconstruction]:
+    """:func:`estimator.evaluate.reconstruct` for a deterministic point estimator with ``sliding_estimates`` (the
+    CNN): one pass per episode instead of one forward per window; same windows, same rows, same values."""
+    stats = forecaster.norm_stats
+    L, T = forecaster.seq_len, forecaster.pred_len
+    delays = tuple(int(d) for d in delays_steps)
+    out = []
+    for ep in episodes:
+        n_win = ep.n_samples - L - T + 1
+        if n_win < 1:
+            continue
+        x_norm = torch.as_tensor(stats.normalize_inputs(np.asarray(ep.x, dtype=np.float64)), dtype=torch.float32)
+        est = forecaster.model.sliding_estimates(x_norm)[:n_win].numpy().astype(np.float64)
+        est = (est * stats.std_o + stats.mean_o).astype(np.float32)  # (n_win, 6) physical
+        index = np.stack([np.arange(n_win) + L - 1 + d for d in delays])  # (D, M)
+        mean = np.broadcast_to(est, (len(delays), *est.shape)).copy()
+        out.append(EpisodeReconstruction(ep.name, delays, index, np.asarray(ep.wrench, np.float32)[index], mean,
+                                         None, mean.copy()))
+    return out
+
+
+def _reconstruct(forecaster: Forecaster, episodes: Sequence[EpisodeArrays], delays: Sequence[int],
+                 batch_size: int) -> list[EpisodeReconstruction]:
+    if hasattr(forecaster.model, "sliding_estimates") and not forecaster.probabilistic:
+        return sliding_reconstruct(forecaster, episodes, delays)
+    return reconstruct(forecaster, episodes, delays, batch_size=batch_size)
+
+
+def score_all_horizons(forecaster: Forecaster, episodes: Sequence[EpisodeArrays],
+                       profile: BenchmarkProfile) -> dict[str, Any]:
+    """Table V metrics: every horizon step 1..T pooled (normalised scale) on ``episodes``."""
+    recs = _reconstruct(forecaster, episodes, range(1, forecaster.pred_len + 1), profile.eval_batch_size)
+    out = all_horizon_metrics(recs, forecaster.norm_stats, forecaster.fs_hz)
+    out["episodes"] = [r.name for r in recs]
+    return out
+
+
 def score(forecaster: Forecaster, episodes: Sequence[EpisodeArrays], profile: BenchmarkProfile,
           all_horizons: bool, deterministic_too: bool = False, figure_episodes: Sequence[str] = ()) -> dict[str, Any]:
     """Metrics of one forecaster on whole test episodes (see the module docstring).
@@ -425,7 +487,7 @@ def score(forecaster: Forecaster, episodes: Sequence[EpisodeArrays], profile: Be
     wanted = set(main_steps) | {h for h in profile.curve_horizons if 1 <= h <= forecaster.pred_len}
     if all_horizons:
         wanted |= set(range(1, forecaster.pred_len + 1))
-    recs = reconstruct(forecaster, episodes, sorted(wanted), batch_size=profile.eval_batch_size)
+    recs = _reconstruct(forecaster, episodes, sorted(wanted), profile.eval_batch_size)
     n_windows = sum(r.time_index.shape[1] for r in recs)
     expected = sum(max(0, e.n_samples - forecaster.seq_len - forecaster.pred_len + 1) for e in episodes)
     if n_windows != expected:  # the evaluator must score every window of every test episode
@@ -455,7 +517,11 @@ def score(forecaster: Forecaster, episodes: Sequence[EpisodeArrays], profile: Be
             for name in ("wrmse_norm", "prmse_norm", "crps_norm"):
                 curves[name].append(float(getattr(rep, name)["All"]))
         result[key] = {"delays": delays, "curves": curves}
-    result["all_horizons"] = all_horizon_metrics(recs, forecaster.norm_stats, fs) if all_horizons else None
+    if all_horizons:
+        result["all_horizons"] = all_horizon_metrics(recs, forecaster.norm_stats, fs)
+        result["all_horizons"]["episodes"] = [r.name for r in recs]
+    else:
+        result["all_horizons"] = None
     # figure data: an excerpt of selected episodes at the first delay (fx and my)
     k = recs[0].index_of(main_steps[0])
     fig: dict[str, Any] = {}
@@ -535,10 +601,19 @@ class BenchmarkContext:
     test_names: tuple[str, ...]
     stats: NormStats
     figure_episodes: tuple[str, ...]
+    device: str = "cpu"
 
     def select(self, names: Sequence[str]) -> list[EpisodeArrays]:
         by = {e.name: e for e in self.episodes}
         return [by[n] for n in names]
+
+    def table5_episodes(self) -> list[EpisodeArrays]:
+        """Test episodes of Table V: whole, or their centred ``ablation_segment_s`` segments."""
+        test = self.select(self.test_names)
+        if self.profile.ablation_segment_s is None:
+            return test
+        n_win = max(1, int(round(self.profile.ablation_segment_s * 100)))
+        return [centre_segment(e, n_win) for e in test]
 
 
 def _figure_episodes(test: Sequence[EpisodeArrays]) -> tuple[str, ...]:
@@ -563,6 +638,7 @@ def run_one(ctx: BenchmarkContext, run: RunSpec, seed: int, progress: bool = Tru
     result_path = run_dir / RESULT_FILE
     cfg = train_config_for(ctx.profile, run, seed, run_dir, ctx.data_dir)
     cfg.progress = progress
+    cfg.device = ctx.device
     final = _final_checkpoint(run_dir, cfg.epochs)
     history: list[dict[str, float]] = []
     t0 = time.perf_counter()
@@ -587,10 +663,16 @@ def run_one(ctx: BenchmarkContext, run: RunSpec, seed: int, progress: bool = Tru
                            f"{list(ctx.test_names)}")
     forecaster = Forecaster(ckpt.model, ckpt.config, ckpt.norm_stats, ckpt.meta)
     t1 = time.perf_counter()
-    all_h = ctx.profile.ablation_all_horizons and run.model == "fdn" and (run.table == "ablation"
-                                                                        or bool(ctx.profile.ablations))
-    scores = score(forecaster, ctx.select(ctx.test_names), ctx.profile, all_horizons=all_h,
-                   deterministic_too=run.model == "gpr", figure_episodes=ctx.figure_episodes)
+    prof = ctx.profile
+    table5 = prof.ablation_all_horizons and run.model == "fdn" and (run.table == "ablation" or bool(prof.ablations))
+    separate = table5 and prof.ablation_segment_s is not None
+    if run.table == "ablation" and separate:  # ablations only enter Table V
+        scores = {"all_horizons": score_all_horizons(forecaster, ctx.table5_episodes(), prof), "figure": {}}
+    else:
+        scores = score(forecaster, ctx.select(ctx.test_names), prof, all_horizons=table5 and not separate,
+                       deterministic_too=run.model == "gpr", figure_episodes=ctx.figure_episodes)
+        if separate:
+            scores["all_horizons"] = score_all_horizons(forecaster, ctx.table5_episodes(), prof)
     rates = [h["samples_per_s"] for h in history if "samples_per_s" in h]
     result = {
         "run_id": run.run_id, "model": run.model, "ablation": run.ablation, "label": run.label, "table": run.table,
@@ -639,8 +721,6 @@ def prepare_context(data_dir: str, out_dir: Path, profile: BenchmarkProfile,
                                q0_min_std=train_cfg.get("q0_min_std"))
     test_eps = select(episodes, split.test)
     if profile.segment_s is not None:
-        from estimator.evaluate import centre_segment
-
         n_win = max(1, int(round(profile.segment_s * 100)))
         segs = [centre_segment(e, n_win) for e in test_eps]
         episodes = [e for e in episodes if e.name not in split.test] + segs
@@ -679,7 +759,7 @@ def _record_config(ctx: BenchmarkContext) -> dict[str, Any]:
 def run_benchmark(data_dir: str, out_dir: str | os.PathLike[str], profile: BenchmarkProfile | str = "quick",
                   progress: bool = True, estimate_only: bool = False,
                   episodes: list[EpisodeArrays] | None = None,
-                  on_run_done: Callable[[RunSpec, int], None] | None = None) -> dict[str, Any]:
+                  on_run_done: Callable[[RunSpec, int], None] | None = None, device: str = "cpu") -> dict[str, Any]:
     """Run (or resume) a benchmark and write its report; see the module docstring.
 
     Args:
@@ -690,6 +770,7 @@ def run_benchmark(data_dir: str, out_dir: str | os.PathLike[str], profile: Bench
         estimate_only: print the time estimate and stop.
         episodes: prepared episodes instead of loading ``data_dir`` (tests).
         on_run_done: called after every completed (run, seed) (tests use it to interrupt a benchmark).
+        device: torch device of the training steps ('cuda' for GPU users); scoring runs on the CPU.
 
     Returns:
         ``{"estimate_s": ..., "report": path or None, "results": [...]}``.
@@ -700,20 +781,21 @@ def run_benchmark(data_dir: str, out_dir: str | os.PathLike[str], profile: Bench
     try:
         t_start = time.perf_counter()
         ctx = prepare_context(data_dir, out, prof, episodes)
+        ctx.device = device
         record = _record_config(ctx)
         log.info("benchmark %s (config %s, code %s): train %s | test %s", prof.name, record["config_hash"],
                  record["code_version"].get("git_describe", record["code_version"]["package_version"]),
                  list(ctx.train_names), list(ctx.test_names))
         runs = plan_runs(prof)
         # time estimate from throughput measured here (cached in calibration.json for resumed runs)
-        cal_path = out / "calibration.json"
+        cal_path = out / f"calibration_{device.replace(':', '-')}.json"
         cal = json.loads(cal_path.read_text()) if cal_path.is_file() else {}
         missing = sorted({r.model for r in runs} - set(cal))
         train_eps = ctx.select(ctx.train_names)
         if missing:
             stride = int(prof.train.get("window_stride", 1))
             probe = WindowDataset(train_eps, ctx.stats, 100, 100, stride=max(stride, 1))
-            cal.update(calibrate(missing, probe, prof))
+            cal.update(calibrate(missing, probe, prof, device=device))
             _atomic_write(cal_path, json.dumps(cal, indent=1))
         n_total = [max(0, e.n_samples - 199) for e in train_eps]
 
@@ -721,7 +803,8 @@ def run_benchmark(data_dir: str, out_dir: str | os.PathLike[str], profile: Bench
             return int(sum(-(-n // stride) for n in n_total))
 
         n_test = sum(max(0, e.n_samples - 199) for e in ctx.select(ctx.test_names))
-        total_s, rows = estimate_seconds(prof, runs, cal, n_windows, n_test, data_dir)
+        n5 = sum(max(0, e.n_samples - 199) for e in ctx.table5_episodes())
+        total_s, rows = estimate_seconds(prof, runs, cal, n_windows, n_test, data_dir, n5)
         done = {(r.run_id, s) for r in runs for s in [*prof.seeds, *prof.extra_seeds]
                 if (out / "runs" / r.run_id / f"seed{s}" / RESULT_FILE).is_file()}
         left_s = sum(sec for rid, s, sec in rows if (rid, s) not in done)

@@ -110,6 +110,8 @@ class TrainConfig:
     """lower bound on the q0 stds (rad); None = ``norm_min_std``."""
     num_threads: int | None = None
     """torch intra-op threads (None = torch default)."""
+    device: str = "cpu"
+    """torch device of the training steps ('cpu', 'cuda', 'cuda:1'); checkpoints and the final evaluation are on CPU."""
     eval_delays_ms: list[int] = field(default_factory=lambda: [100, 1000])
     """t_delay values (ms) of the final test metrics."""
     eval_batch_size: int = 512
@@ -301,6 +303,15 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         model.set_input_stats(stats, *absolute_position_stats(train_eps))
         model.prepare_training(train_windows, cfg.seed)
         objective = model.training_loss
+    device = torch.device(cfg.device)
+    model.to(device)
+    if device.type != "cpu":
+        step_on_cpu = objective
+
+        def objective(batch) -> tuple[torch.Tensor, dict[str, float]]:
+            moved = {k: getattr(batch, k).to(device) for k in ("x", "y", "y_trend", "y_res", "y_now")
+                     if getattr(batch, k) is not None}
+            return step_on_cpu(dataclasses.replace(batch, **moved))
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(params, lr=cfg.lr, fused=True)  # fused kernel: same update rule, faster on CPU
     scheduler = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=cfg.lr, total_steps=total_steps,
@@ -385,6 +396,7 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
                         optimizer if cfg.save_optimizer else None, scheduler if cfg.save_optimizer else None,
                         model_class=spec.class_name)
     scalars.close()
+    model.to("cpu")
     say(f"checkpoint: {ckpt_dir} ({n_params:,} parameters)")
 
     # 6. test metrics

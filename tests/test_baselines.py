@@ -144,3 +144,18 @@ def test_baselines_refuse_wrong_shapes_and_masks() -> None:
         model(torch.zeros(2, 100, 30), torch.zeros(2, 30, dtype=torch.bool))
     with pytest.raises(KeyError, match="bogus"):
         get_spec("minn").load_config(None, {"bogus": 1})
+
+
+def test_a_baseline_checkpoint_is_a_wrench_source(episodes, tmp_path) -> None:
+    from estimator.sources import FDNSource
+
+    cfg = TrainConfig(model="patchtst_gaussian", model_overrides=TINY["patchtst_gaussian"],
+                      out_dir=str(tmp_path / "pg"), epochs=1, batch_size=32, window_stride=5, max_steps_per_epoch=3,
+                      progress=False, tensorboard=False, figure=False, evaluate=False, num_threads=1,
+                      test_episodes=["ep3"])
+    source = FDNSource(str(train(cfg, episodes=episodes).checkpoint), n_streams=2, horizons_s=(0.1, 1.0),
+                       static_s=0.0)
+    rng = np.random.default_rng(1)
+    for k in range(110):
+        est = source.update(0.1 * np.sin(0.01 * k) + 0.01 * rng.normal(size=(2, 6)), 1e5 * rng.normal(size=(2, 6)))
+    assert est.mean.shape == (2, 2, 6) and est.valid.all() and (est.std > 0).all()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -19,14 +20,16 @@ TINY_PT = {"d_model": 16, "d_ff": 32, "n_heads": 2, "e_layers": 1}
 MICRO = {
     "name": "micro",
     "description": "test profile",
-    "models": ["fdn", "minn", "gpr", "patchtst", "patchtst_gaussian"],
+    "models": ["fdn", "minn", "gpr", "cnn", "patchtst", "patchtst_gaussian"],
     "ablations": ["wo_reshead"],
     "seeds": [0],
     "extra_seeds": [1],
     "best_baselines": 1,
     "train": {"epochs": 1, "max_steps_per_epoch": 3, "batch_size": 16, "window_stride": 5, "lr": 1e-3,
               "num_threads": 1},
+    "ablation_segment_s": 1.5,
     "model_overrides": {"fdn": TINY_FDN, "minn": {"d_model": 8}, "gpr": {"num_inducing": 8},
+                        "cnn": {"conv_channels": [4, 4, 2], "conv_kernels": [3, 3, 3]},
                         "patchtst": TINY_PT, "patchtst_gaussian": TINY_PT},
     "curve_horizons": [1, 10, 50, 100],
     "latency_reps": 3,
@@ -77,9 +80,13 @@ def test_micro_benchmark_is_resumable_and_reports(tmp_path: Path, episodes, monk
         assert (p.stat().st_mtime_ns, p.read_text()) == stamp
     assert trained and not set(trained) & set(done)
     assert "result present, skipped" in (out / "benchmark.log").read_text()
-    # every entry: 5 main + 1 ablation at seed 0, seed 1 for FDN and the best baseline
+    # every entry: 6 main + 1 ablation at seed 0, seed 1 for FDN and the best baseline
     entries = sorted((p.parent.parent.name, p.parent.name) for p in out.glob("runs/*/seed*/result.json"))
-    assert len(entries) == 8 and ("fdn", "seed1") in entries
+    assert len(entries) == 9 and ("fdn", "seed1") in entries
+    ablation = json.loads((out / "runs/fdn-wo_reshead/seed0/result.json").read_text())
+    assert ablation["all_horizons"]["episodes"] == json.loads((out / "runs/fdn/seed0/result.json").read_text()
+                                                             )["all_horizons"]["episodes"]
+    assert all("[" in name for name in ablation["all_horizons"]["episodes"])  # Table V on the centred segments
     record = json.loads((out / "benchmark.json").read_text())
     assert record["config_hash"] and "package_version" in record["code_version"] and record["resumed"]
     for name in ("results.md", "tableII_wrmse.csv", "tableIII_prmse.csv", "tableIV_crps.csv",
@@ -110,6 +117,23 @@ def test_micro_benchmark_is_resumable_and_reports(tmp_path: Path, episodes, monk
     other = bench.BenchmarkProfile.from_dict({**MICRO, "seeds": [5]})
     with pytest.raises(RuntimeError, match="config_hash"):
         bench.run_benchmark("", out, other, progress=False, episodes=episodes)
+
+
+def test_cnn_sliding_evaluation_equals_the_windowed_forward(episodes) -> None:
+    from estimator.evaluate import reconstruct
+    from estimator.forecaster import Forecaster
+    from estimator.models.registry import build_model, get_spec
+
+    stats = compute_norm_stats(episodes[:2])
+    cfg = get_spec("cnn").load_config(None, {"conv_channels": [4, 4, 2], "conv_kernels": [3, 3, 3], "init": "pytorch"})
+    model = build_model("cnn", cfg, seed=0).eval()
+    fc = Forecaster(model, cfg, stats)
+    fast = bench.sliding_reconstruct(fc, episodes[2:], [10, 100])
+    slow = reconstruct(fc, episodes[2:], [10, 100])
+    for a, b in zip(fast, slow, strict=True):
+        np.testing.assert_array_equal(a.time_index, b.time_index)
+        np.testing.assert_allclose(a.mean, b.mean, rtol=1e-4, atol=1e-4 * float(np.abs(b.mean).max()))
+        np.testing.assert_array_equal(a.label, b.label)
 
 
 def test_the_test_loader_drops_no_sample(episodes) -> None:

@@ -13,7 +13,7 @@ ablations: []
 seeds: [0]
 train: {epochs: 5, batch_size: 64, lr: 1.0e-3, window_stride: 10, max_steps_per_epoch: 60, pct_start: 0.3, grad_clip: 1.0}
 model_train:
-  gpr: {max_steps_per_epoch: 40}     # 1,024 inducing points x 6 tasks: the slowest step on a CPU
+  gpr: {max_steps_per_epoch: 20}     # 1,024 inducing points x 6 tasks: ~1.6 s per step on one core (100 steps)
 curve_horizons: [1, 5, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
 ablation_all_horizons: false
 latency_reps: 200

@@ -1,7 +1,7 @@
 """``fdn benchmark``: the paper's comparative study (Tables II-V, calibration, latency) on a dataset.
 
     fdn benchmark --data DIR --out DIR [--profile quick|standard|paper|PROFILE.yaml] [--estimate-only]
-                  [--threads N] [--no-progress] [--report-only]
+                  [--threads N] [--device cuda] [--no-progress] [--report-only]
 
 Trains (or loads from OUT) FDN, the ten baselines and the Table V ablations over the profile's seeds, scores the
 whole test episodes with the paper's metrics and writes ``OUT/results.md`` (+ CSV tables, figures). A time
@@ -29,6 +29,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--estimate-only", action="store_true", help="print the time estimate and stop")
     parser.add_argument("--report-only", action="store_true", help="rewrite the report from the finished entries")
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument("--device", default="cpu", help="torch device of the training steps, e.g. cuda (default cpu; "
+                        "scoring always runs on the CPU)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars or console log lines")
     parser.set_defaults(command="benchmark")
     return parser
@@ -46,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"report: {write_report(args.out)}")
         return 0
     out = run_benchmark(args.data, args.out, args.profile, progress=not args.no_progress,
-                        estimate_only=args.estimate_only)
+                        estimate_only=args.estimate_only, device=args.device)
     if out["report"] is not None:
         print(f"report: {out['report']}")
     return 0

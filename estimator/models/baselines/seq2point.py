@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor, nn
 
 from estimator.models.baselines.base import BaselineModel
@@ -58,3 +59,24 @@ class CNNEstimator(BaselineModel):
         img = xp.transpose(1, 2)[:, None]  # (B, 1, 4n, L)
         z = self.pool(self.convs(img)).mean(dim=-1)  # (B, C, 4n - 1)
         return self.head(z.flatten(1))
+
+    @torch.no_grad()
+    def sliding_estimates(self, x_norm: Tensor, chunk: int = 4096) -> Tensor:
+        """W_t estimates (N - L + 1, 6) of every stride-1 window of one z-scored episode ``x_norm`` (N, 5n).
+
+        Exact shortcut for evaluation (eval mode): no layer mixes time steps (kernels (k, 1), BatchNorm with running
+        statistics, ReLU, channel-axis pooling), so the per-step features are computed once per sample and the
+        window's mean over time is a moving average; row j equals ``forward`` on rows ``[j, j + L)``.
+        """
+        if self.training:
+            raise RuntimeError("CNNEstimator.sliding_estimates needs eval mode (BatchNorm running statistics)")
+        xp = self.inputs(x_norm.float()[None])[0]  # (N, 4n)
+        feats = []
+        for start in range(0, xp.shape[0], chunk):
+            img = xp[start:start + chunk].T[None, None]  # (1, 1, 4n, n)
+            feats.append(self.pool(self.convs(img))[0].flatten(0, 1).T)  # (n, C (4n - 1))
+        f = torch.cat(feats).double()
+        L = self.config.seq_len
+        csum = torch.cat([f.new_zeros(1, f.shape[1]), f.cumsum(0)])
+        means = (csum[L:] - csum[:-L]) / L  # (N - L + 1, F)
+        return self.head(means.float())
