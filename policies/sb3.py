@@ -411,7 +411,8 @@ def _eval_curve(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def plot_learning_curves(groups: dict[str, list[str | Path]], path: str | Path, window: int = 20) -> Path:
     """Learning curves: per group (label -> run dirs), the evaluation return (mean over runs, band = min..max) and
-    the training episode return (rolling mean over ``window`` episodes, mean over runs), against env steps."""
+    the training episode return (trailing mean over ``window`` episodes, mean over runs), against env steps;
+    saved as a PNG at ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -432,13 +433,15 @@ def plot_learning_curves(groups: dict[str, list[str | Path]], path: str | Path, 
         trains = [_training_curve(Path(d)) for d in dirs]
         trains = [t for t in trains if t[0].size]
         if trains:
-            grid = np.linspace(0, min(t[0][-1] for t in trains), 100)
+            grid = np.linspace(max(t[0][0] for t in trains), min(t[0][-1] for t in trains), 100)
             ys = []
             for x, y in trains:
-                k = min(window, y.size)
-                smooth = np.convolve(y, np.ones(k) / k, mode="valid")
-                ys.append(np.interp(grid, x[k - 1:], smooth))
-            ax_train.plot(grid, np.mean(ys, axis=0), color=color, label=label)
+                csum = np.concatenate(([0.0], np.cumsum(y)))
+                idx = np.arange(1, y.size + 1)
+                start = np.maximum(idx - window, 0)
+                trailing = (csum[idx] - csum[start]) / (idx - start)  # mean of the last `window` episodes
+                ys.append(np.interp(grid, x, trailing))
+            ax_train.plot(grid, np.mean(ys, axis=0), color=color, label=f"{label} (n={len(trains)})")
     for ax, title in ((ax_eval, "evaluation return (deterministic)"), (ax_train, "training episode return")):
         ax.set_xlabel("env steps")
         ax.set_ylabel("return (higher is better)")

@@ -1,0 +1,206 @@
+"""Sensorless force control with RL: PPO on ``fdn_env/ForceGrinding-v0`` with proprio / sensor / fdn / delayed
+observations, several training seeds, a seeded evaluation of each, one table and one learning-curve figure.
+
+    python benchmarks/bench_rl_study.py --out runs/rl_study [--steps 300000] [--seeds 0 1 2]
+        [--obs proprio sensor fdn delayed] [--episodes 10] [--n-envs 4] [--checkpoint default] [--dry-run]
+
+Each (obs, seed) run trains with ``policies.sb3.train_policy`` (the shipped ``configs/policy/ppo.yaml``) into
+``OUT/<obs>/seed<K>/`` and is evaluated on ``--episodes`` seeded episodes (seeds 1000000.., the same for every
+run; ``eval.md``/``eval.csv`` there). The study is **resumable**: a run whose ``run.json`` says finished and whose
+``eval.csv`` exists is skipped, an unfinished one is retrained from scratch. Progress (start, end, env steps/s,
+estimated time left) goes to ``OUT/study.log`` and the terminal. At the end (and with ``--report-only``):
+
+* ``OUT/study.md`` / ``OUT/study.csv`` — per observation mode, mean ± std over training seeds of the per-run mean
+  return, RMS / max normal-force error, time above the force limit and material removed; the scripted
+  position-only and true-force P baselines on the same episodes; and the issue's two criteria: the share of the
+  proprio→sensor return gap that fdn closes (target ≥ 70 %) and fdn's RMS force error over sensor's (≤ 1.3);
+* ``OUT/learning_curves.png`` — evaluation and training return against env steps, one curve per mode (mean over
+  seeds, band = min..max).
+
+Budget (documented default): 300,000 PPO env steps per run (~285 episodes of 10.5 s), 3 seeds, 4 modes, 10
+evaluation episodes per run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from policies.force_eval import METRIC_COLUMNS, summarise  # noqa: E402
+
+ENV_ID = "fdn_env/ForceGrinding-v0"
+EVAL_SEED = 1_000_000
+REPORT_COLUMNS = ("return", "rms_force_error_N", "max_abs_force_error_N", "time_over_limit_s", "removed_volume_cm3")
+log = logging.getLogger("rl_study")
+
+
+def _setup_logging(out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    fmt = logging.Formatter("%(asctime)s %(message)s", "%Y-%m-%d %H:%M:%S")
+    log.setLevel(logging.INFO)
+    for handler in (logging.FileHandler(out / "study.log", encoding="utf-8"), logging.StreamHandler()):
+        handler.setFormatter(fmt)
+        log.addHandler(handler)
+
+
+def _run_done(run_dir: Path) -> bool:
+    path = run_dir / "run.json"
+    if not (path.is_file() and (run_dir / "eval.csv").is_file()):
+        return False
+    return bool(json.loads(path.read_text(encoding="utf-8")).get("finished"))
+
+
+def _read_rows(path: Path) -> list[dict[str, float]]:
+    with path.open(encoding="utf-8") as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def _source_kwargs(obs: str, checkpoint: str) -> dict[str, str]:
+    return {"forecaster": checkpoint} if obs == "fdn" and checkpoint != "default" else {}
+
+
+def run_study(args: argparse.Namespace) -> None:
+    """Train and evaluate every pending (obs, seed) run of ``args`` in turn."""
+    from policies.sb3 import evaluate_run, train_policy
+
+    out = Path(args.out)
+    runs = [(obs, seed) for obs in args.obs for seed in args.seeds]
+    pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]
+    log.info("study: %d runs (%s x seeds %s), %d pending, %d steps each, %d eval episodes",
+             len(runs), "/".join(args.obs), args.seeds, len(pending), args.steps, args.episodes)
+    done_s: list[float] = []
+    for k, (obs, seed) in enumerate(pending):
+        run_dir = out / obs / f"seed{seed}"
+        log.info("[%d/%d] start %s seed %d -> %s", k + 1, len(pending), obs, seed, run_dir)
+        if args.dry_run:
+            continue
+        t0 = time.perf_counter()
+        config = train_policy("ppo", obs, args.steps, seed, run_dir, env_id=ENV_ID, n_envs=args.n_envs,
+                              eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, progress_bar=False,
+                              source_kwargs=_source_kwargs(obs, args.checkpoint))
+        rows = evaluate_run(run_dir, episodes=args.episodes, seed=EVAL_SEED)
+        done_s.append(time.perf_counter() - t0)
+        stats = summarise(rows)
+        left = (len(pending) - k - 1) * float(np.mean(done_s))
+        log.info("[%d/%d] done %s seed %d in %.0f s (%.0f env steps/s): return %.1f, RMS force error %.1f N; "
+                 "about %.0f min left", k + 1, len(pending), obs, seed, done_s[-1], config.steps_per_s,
+                 stats["return_mean"], stats["rms_force_error_N_mean"], left / 60.0)
+
+
+def _baseline_rows(episodes: int) -> dict[str, list[dict[str, float]]]:
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    import fdn_env  # noqa: F401  (registers the envs)
+    from policies.force_eval import evaluate_episodes
+    from policies.scripted_force import (
+        PositionOnlyForcePolicy,
+        TrueForcePController,
+        TrueNormalForceObservation,
+        calibrate_force_gain,
+    )
+
+    gain = calibrate_force_gain(gym.make(ENV_ID))
+    venv = DummyVecEnv([lambda: TrueNormalForceObservation(gym.make(ENV_ID))])
+    seeds = [EVAL_SEED + i for i in range(episodes)]
+    return {
+        "scripted position-only": evaluate_episodes(venv, PositionOnlyForcePolicy(gain), seeds),
+        "scripted true-force P": evaluate_episodes(venv, TrueForcePController(gain, kp=2.0), seeds),
+    }
+
+
+def report(args: argparse.Namespace) -> None:
+    """Write ``study.md``, ``study.csv`` and ``learning_curves.png`` from the finished runs under ``args.out``."""
+    from policies.sb3 import plot_learning_curves
+
+    out = Path(args.out)
+    per_mode: dict[str, list[dict[str, float]]] = {}  # mode -> one summary per finished seed
+    dirs: dict[str, list[Path]] = {}
+    for obs in args.obs:
+        for seed in args.seeds:
+            run_dir = out / obs / f"seed{seed}"
+            if _run_done(run_dir):
+                per_mode.setdefault(obs, []).append(summarise(_read_rows(run_dir / "eval.csv"), METRIC_COLUMNS))
+                dirs.setdefault(obs, []).append(run_dir)
+    if not per_mode:
+        log.info("report: no finished run under %s", out)
+        return
+    table = []
+    for obs, summaries in per_mode.items():
+        row: dict[str, float | str] = {"policy": f"PPO --obs {obs}", "seeds": len(summaries)}
+        for col in REPORT_COLUMNS:
+            values = np.array([s[f"{col}_mean"] for s in summaries])
+            row[f"{col}_mean"], row[f"{col}_std"] = float(np.nanmean(values)), float(np.nanstd(values))
+        table.append(row)
+    if not args.no_baselines:
+        for name, rows in _baseline_rows(args.episodes).items():
+            s = summarise(rows, METRIC_COLUMNS)
+            row = {"policy": name, "seeds": 0}
+            row.update({f"{c}_{k}": s[f"{c}_{k}"] for c in REPORT_COLUMNS for k in ("mean", "std")})
+            table.append(row)
+    with (out / "study.csv").open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+    by = {r["policy"]: r for r in table}
+    lines = [f"PPO on `{ENV_ID}`, {args.steps} env steps per run, mean ± std over training seeds of each run's "
+             f"mean over {args.episodes} evaluation episodes (seeds {EVAL_SEED}..); scripted baselines: mean ± std "
+             "over the same episodes.", "",
+             "| policy | seeds | " + " | ".join(REPORT_COLUMNS) + " |", "|---|---|" + "---|" * len(REPORT_COLUMNS)]
+    for r in table:
+        cells = [f"{r[c + '_mean']:.4g} ± {r[c + '_std']:.2g}" for c in REPORT_COLUMNS]
+        lines.append(f"| {r['policy']} | {r['seeds'] or '–'} | " + " | ".join(cells) + " |")
+    lines += ["", "return: higher is better; force errors (true normal force − set-point, in contact) and time over "
+              "the force limit: lower is better; removed volume: material removed (cm³)."]
+    names = {m: f"PPO --obs {m}" for m in ("proprio", "sensor", "fdn")}
+    if all(n in by for n in names.values()):
+        rp, rs, rf = (float(by[names[m]]["return_mean"]) for m in ("proprio", "sensor", "fdn"))
+        gap = rs - rp
+        closed = (rf - rp) / gap if gap != 0 else float("nan")
+        ratio = float(by[names["fdn"]]["rms_force_error_N_mean"]) / float(by[names["sensor"]]["rms_force_error_N_mean"])
+        lines += ["", f"- return gap proprio → sensor: {gap:.1f}; closed by fdn: {100 * closed:.0f} % (target ≥ 70 %)",
+                  f"- RMS force error fdn / sensor: {ratio:.2f} (target ≤ 1.3)"]
+        if gap <= 0:
+            lines.append("- proprio matches or beats sensor: on this task, force sensing does not pay (change the "
+                         "task, not the numbers)")
+    (out / "study.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    plot_learning_curves({f"PPO {m}": d for m, d in dirs.items()}, out / "learning_curves.png")
+    log.info("report: %s, %s, %s", out / "study.md", out / "study.csv", out / "learning_curves.png")
+    print("\n".join(lines))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True, help="study directory (resumable)")
+    parser.add_argument("--steps", type=int, default=300_000, help="PPO env steps per run [300000]")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds [0 1 2]")
+    parser.add_argument("--obs", nargs="+", default=["proprio", "sensor", "fdn", "delayed"],
+                        choices=["proprio", "sensor", "fdn", "delayed"], help="observation modes [all four]")
+    parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per run [10]")
+    parser.add_argument("--n-envs", type=int, default=None, help="parallel envs per run [the YAML's n_envs]")
+    parser.add_argument("--eval-freq", type=int, default=25_000,
+                        help="env steps between EvalCallback evaluations (learning curve points) [25000]")
+    parser.add_argument("--eval-episodes", type=int, default=3, help="episodes per EvalCallback evaluation [3]")
+    parser.add_argument("--checkpoint", default="default", help="FDN checkpoint for --obs fdn [default: shipped]")
+    parser.add_argument("--report-only", action="store_true", help="only rebuild the table and the figure")
+    parser.add_argument("--no-baselines", action="store_true", help="leave the scripted baselines out of the table")
+    parser.add_argument("--dry-run", action="store_true", help="list the pending runs, train nothing")
+    args = parser.parse_args()
+    _setup_logging(Path(args.out))
+    if not args.report_only:
+        run_study(args)
+    if not args.dry_run:
+        report(args)
+
+
+if __name__ == "__main__":
+    main()
