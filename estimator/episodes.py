@@ -34,6 +34,7 @@ from estimator._version import __version__
 
 __all__ = [
     "EPISODE_SUFFIX",
+    "canonical_safetensors",
     "MANIFEST_NAME",
     "REQUIRED_METADATA",
     "Episode",
@@ -269,8 +270,26 @@ def save_episode(episode: Episode, path: str | os.PathLike[str]) -> Path:
         "writer_version": __version__,
     }
     arrays = {name: np.ascontiguousarray(value) for name, value in episode.arrays().items()}
-    _atomic_write_bytes(path, safetensors_save(arrays, metadata=header))
+    _atomic_write_bytes(path, canonical_safetensors(safetensors_save(arrays, metadata=header)))
     return path
+
+
+def canonical_safetensors(blob: bytes) -> bytes:
+    """``blob`` (a safetensors file) with its JSON header re-written with sorted keys, same length and offsets.
+
+    safetensors writes the ``__metadata__`` entries in a per-process random order, so the same episode saved twice
+    would differ in its bytes; sorting makes a file a function of its content (bitwise-reproducible datasets,
+    whatever the backend or process that wrote them). The header keeps its length (padded with spaces, as
+    safetensors itself pads), so the tensor offsets are untouched.
+    """
+    n = int.from_bytes(blob[:8], "little")
+    header = json.loads(blob[8:8 + n].decode("utf-8"))
+    if isinstance(header.get("__metadata__"), dict):
+        header["__metadata__"] = dict(sorted(header["__metadata__"].items()))
+    text = json.dumps(header, sort_keys=True, separators=(",", ":")).encode("utf-8")
+    if len(text) > n:  # cannot happen for safetensors' own compact JSON; keep the file as written
+        return blob
+    return blob[:8] + text + b" " * (n - len(text)) + blob[8 + n:]
 
 
 def read_episode_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:

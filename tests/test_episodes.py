@@ -152,3 +152,19 @@ def test_manifest_listing_missing_file_is_refused(tmp_path: Path) -> None:
     os.unlink(tmp_path / load_dataset(tmp_path).manifest[1]["file"])
     with pytest.raises(EpisodeFormatError, match=r"episodes\[1\]\.file"):
         load_dataset(tmp_path)
+
+
+def test_saved_episode_bytes_are_a_function_of_its_content(tmp_path):
+    """Two saves of the same episode are bitwise identical (safetensors orders its metadata randomly per process;
+    the writer canonicalises the header) and still load."""
+    from estimator.episodes import load_episode, save_episode
+    from estimator.testing import synthetic_episode
+
+    episode = synthetic_episode(n_samples=200, seed=3)
+    blobs = [save_episode(episode, tmp_path / f"e{i}").read_bytes() for i in range(4)]
+    assert all(b == blobs[0] for b in blobs[1:])
+    n = int.from_bytes(blobs[0][:8], "little")
+    header = json.loads(blobs[0][8:8 + n])
+    assert list(header["__metadata__"]) == sorted(header["__metadata__"])
+    loaded = load_episode(tmp_path / "e0.episode.safetensors")
+    np.testing.assert_array_equal(loaded.q, episode.q)
