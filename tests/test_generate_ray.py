@@ -2,11 +2,9 @@
 
 Run on a local ``ray.init(num_cpus=2)``; skipped where Ray is not installed (``pip install "fdn-env[ray]"``).
 
-What must be identical between the backends, and is compared here: every episode file's tensors (the data section
-of the safetensors file, byte for byte, so dtypes, shapes, offsets and values), its header length and its parsed
-header (tensor table and metadata), and the manifest minus timings. Not compared: the *order* of the keys inside
-the safetensors ``__metadata__`` map, which safetensors (a Rust hash map) writes in a per-process random order, so
-two runs of the same backend differ there too; and the wall times (``wall_s``) and ``backend`` of the manifest.
+What must be identical between the backends, and is compared here: every episode file, byte for byte (the
+episode writer canonicalises the safetensors header, whose metadata safetensors writes in a per-process random
+order), and the manifest minus the wall times (``wall_s``) and ``backend``.
 """
 
 from __future__ import annotations
@@ -72,6 +70,7 @@ def test_ray_backend_writes_the_process_backends_episodes(ray_local, tmp_path):
         n_r, header_r, data_r = episode_file_parts(tmp_path / "ray" / name)
         assert data_r == data_p, f"{name}: tensor bytes differ between the backends"
         assert (n_r, header_r) == (n_p, header_p), f"{name}: headers differ"
+        assert (tmp_path / "ray" / name).read_bytes() == (tmp_path / "process" / name).read_bytes(), name
     assert manifest_without_timings(tmp_path / "ray") == manifest_without_timings(tmp_path / "process")
     info = json.loads((tmp_path / "ray" / "manifest.json").read_text())["info"]
     assert info["backend"] == "ray"
