@@ -309,7 +309,12 @@ class FDNSource:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         if self.backend == "onnx":  # an ONNX Runtime session does not pickle: rebuilt from onnx_path on load
-            state["forecaster"] = _copy_without_fast(self.forecaster)
+            import copy
+
+            clone = _copy_without_fast(self.forecaster)
+            estimator = copy.copy(self.estimator)
+            estimator.forecaster = clone
+            state["forecaster"], state["estimator"] = clone, estimator
         return state
 
     def __setstate__(self, state: dict) -> None:
