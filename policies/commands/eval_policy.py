@@ -13,13 +13,15 @@ from __future__ import annotations
 import argparse
 import sys
 
+from estimator.commands import cli_description, count_noun
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``eval-policy`` sub-parser."""
     parser = subparsers.add_parser(
         "eval-policy",
         help="evaluate a trained policy on seeded episodes (Markdown + CSV table, learning curve)",
-        description=__doc__,
+        description=cli_description(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("run_dir", metavar="DIR", help="run directory of fdn train-policy")
@@ -45,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     stats = summarise(rows)
     n = len(rows)
-    print(f"{args.run_dir}: {n} episode{'s' if n != 1 else ''} (seeds {args.seed}..{args.seed + n - 1})")
+    print(f"{args.run_dir}: {count_noun(n, 'episode')} (seeds {args.seed}..{args.seed + n - 1})")
     for col in METRIC_COLUMNS:
         print(f"  {col:24s} {stats[col + '_mean']:10.4g} ± {stats[col + '_std']:.3g}")
     print("  (return: higher is better; force errors, time over the limit, depth error: lower is better)")

@@ -17,6 +17,8 @@ import argparse
 import json
 import sys
 
+from estimator.commands import cli_description, count_noun
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``train-policy`` sub-parser."""
@@ -25,7 +27,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser = subparsers.add_parser(
         "train-policy",
         help="train a PPO/SAC agent (observation: proprioception, sensor, delayed sensor or FDN estimate)",
-        description=__doc__,
+        description=cli_description(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--algo", choices=ALGOS, default="ppo", help="algorithm (default: ppo)")
@@ -81,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes > 0:
         rows = evaluate_run(args.out, episodes=args.episodes)
         stats = summarise(rows)
-        print(f"evaluation over {args.episodes} episodes: return {stats['return_mean']:.1f} ± "
+        print(f"evaluation over {count_noun(args.episodes, 'episode')}: return {stats['return_mean']:.1f} ± "
               f"{stats['return_std']:.1f}, RMS normal-force error {stats['rms_force_error_N_mean']:.1f} N "
               f"(table: {args.out}/eval.md)")
     return 0
