@@ -75,6 +75,7 @@ class ClosedLoopConfig:
         policies_dir: directory of trained SB3 policies (``*.zip``) to add as rows, or None.
         dropout_at_s, dropout_s, dropout_mode: estimator dropout window (None: none), s, s, nan|missing|raise.
         gains: impedance gain overrides (fields of ``ImpedanceGains``).
+        fusion: ``FusionConfig`` overrides of the fused row.
         env_kwargs: ``gym.make`` overrides of ``fdn_env/ForceGrinding-v0``.
         figure_episodes: how many episodes per session get a trace figure.
     """
@@ -92,6 +93,7 @@ class ClosedLoopConfig:
     dropout_s: float = 0.5
     dropout_mode: str = "nan"
     gains: dict[str, Any] = field(default_factory=dict)
+    fusion: dict[str, Any] = field(default_factory=dict)
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     figure_episodes: int = 1
 
@@ -301,7 +303,8 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
             src = make_source("fdn", forecaster=cfg.checkpoint, horizons_s=hs, static_s=static_s)
         elif name == "fused":
             extra = {"forecaster": cfg.checkpoint} if cfg.fused_primary == "fdn" else {}
-            src = make_source("fused", primary=cfg.fused_primary, horizons_s=hs, static_s=static_s, **extra)
+            src = make_source("fused", primary=cfg.fused_primary, horizons_s=hs, static_s=static_s,
+                              config=dict(cfg.fusion), **extra)
             # the dropout hits the learned estimator only: the fusion coasts on the observer
             src.primary = _dropped(cfg, src.primary, dt)
             return _guard(src)

@@ -19,7 +19,7 @@ Limits and safety logic, every tick:
   the normal force), and set to ``invalid_speed`` (default 0: hold the depth) while ``wrench_valid`` is False;
 * **force limit**: when the conservative force ``F̂_n + k_sigma σ_n`` exceeds ``limit_margin × force_limit`` the
   drum retracts at ``max_retract_speed × overshoot`` (proportional to the excess) regardless of the PI output;
-* **set-point**: clipped to ``[0, limit_margin × force_limit − k_sigma σ_ref]``;
+* **set-point**: clipped to ``[0, limit_margin × force_limit − k_sigma σ_n]`` (never aim into the guard);
 * **anti-windup**: back-calculation (the integrator is driven by ``(v_sat − v) / (k_i T_t)``), frozen while the
   estimate is invalid, and clamped to ``±max_speed / k_i``.
 
@@ -70,10 +70,10 @@ class ImpedanceGains:
     max_retract_speed: float = 0.004
     force_limit: float | None = None
     limit_margin: float = 0.85
-    k_sigma: float = 2.0
+    k_sigma: float = 1.0
     std_ref: float = 60.0
     invalid_speed: float = 0.0
-    tracking_time_s: float = 0.3
+    tracking_time_s: float = 0.05
     horizon_index: int = 0
     max_normal_speed: float | None = None
     dt: float = 0.01
@@ -223,24 +223,25 @@ class ImpedanceController:
         self._force_lp[upd] += self._alpha * (fn[upd] - self._force_lp[upd])
         f_hat = self._force_lp
         guard = g.limit_margin * g.force_limit
-        sp = np.clip(setpoint, 0.0, max(guard - g.k_sigma * g.std_ref, 0.0))
+        sigma = np.where(np.isfinite(sn), sn, 0.0)
+        sp = np.minimum(np.maximum(setpoint, 0.0), np.maximum(guard - g.k_sigma * sigma, 0.0))
         err = sp - f_hat
         v = g.kp * err + g.ki * self._integral
         # limits: uncertainty slow-down, invalid estimate, force guard
         scale = np.minimum(1.0, g.std_ref / np.maximum(sn, 1e-9))
         down_lim = np.where(valid, g.max_speed * scale, g.invalid_speed)
-        v_sat = np.clip(v, -g.max_retract_speed, down_lim)
-        f_cons = f_hat + g.k_sigma * np.where(np.isfinite(sn), sn, 0.0)
+        v_sat = np.minimum(np.maximum(v, -g.max_retract_speed), down_lim)
+        f_cons = f_hat + g.k_sigma * sigma
         over = valid & (f_cons > guard)
-        excess = np.clip((f_cons - guard) / max(0.1 * guard, 1e-9), 0.0, 1.0)
-        v_sat = np.where(over, -g.max_retract_speed * np.maximum(excess, 0.25), v_sat)
+        excess = np.minimum(np.maximum((f_cons - guard) / max(0.1 * guard, 1e-9), 0.25), 1.0)
+        v_sat = np.where(over, -g.max_retract_speed * excess, v_sat)
         # anti-windup: back-calculation, frozen while invalid, clamped
         if g.ki > 0:
             d_int = err + (v_sat - v) / (g.ki * g.tracking_time_s)
             self._integral = np.where(valid, self._integral + d_int * g.dt, self._integral)
             lim = g.max_speed / g.ki
-            np.clip(self._integral, -lim, lim, out=self._integral)
-        action = np.clip(v_sat / g.max_normal_speed, -1.0, 1.0).astype(np.float32).reshape(n, 1)
+            self._integral = np.minimum(np.maximum(self._integral, -lim), lim)
+        action = np.minimum(np.maximum(v_sat / g.max_normal_speed, -1.0), 1.0).astype(np.float32).reshape(n, 1)
         self.last = {"force_estimate": f_hat.copy(), "force_std": sn.copy(), "valid": valid.copy(),
                      "speed": v_sat.copy(), "speed_limit": down_lim.copy(), "guard": over.copy()}
         return (action if batched else action[0]), state

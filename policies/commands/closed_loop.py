@@ -44,6 +44,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--dropout-s", type=float, default=0.5, help="dropout length, s (default: %(default)s)")
     parser.add_argument("--dropout-mode", default="nan", choices=["nan", "missing", "raise"])
     parser.add_argument("--gains", default=None, help='JSON of impedance gain overrides, e.g. \'{"ki": 1e-4}\'')
+    parser.add_argument("--fusion", default=None,
+                        help='JSON of FusionConfig overrides, e.g. \'{"std_inflation": 1.0}\'')
     parser.add_argument("--figures", type=int, default=1, help="episodes per session with a trace figure")
     parser.add_argument("--no-resume", action="store_true", help="recompute episodes already in --out")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -66,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
         fused_primary=args.fused_primary,
         policies_dir=args.policies, dropout_at_s=args.dropout_at, dropout_s=args.dropout_s,
         dropout_mode=args.dropout_mode, gains=json.loads(args.gains) if args.gains else {},
+        fusion=json.loads(args.fusion) if args.fusion else {},
         figure_episodes=args.figures,
     )
     results = run_closed_loop(cfg, args.out, progress=not args.no_progress, resume=not args.no_resume)
