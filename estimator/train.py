@@ -337,8 +337,8 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
     n_params = sum(p.numel() for p in model.parameters())
     ckpt_dir = out_dir / "checkpoints" / f"E{start_epoch}"
     start_step = step
-    say(f"{spec.label}: {n_params:,} parameters, {total_steps - step} steps of batch {cfg.batch_size} to run "
-        f"(the time estimate follows after {ESTIMATE_AFTER_STEPS} steps)")
+    later = f" (time estimate after {ESTIMATE_AFTER_STEPS} steps)" if total_steps - step > ESTIMATE_AFTER_STEPS else ""
+    say(f"{spec.label}: {n_params:,} parameters, {total_steps - step} steps of batch {cfg.batch_size} to run{later}")
     for epoch in range(start_epoch, cfg.epochs):
         model.train()
         loader.set_epoch(epoch)
