@@ -1121,12 +1121,13 @@ def _figures(out: Path, results: list, constant: dict, rows: list, pit_data: dic
     paths = []
     # per-horizon curves
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    for label, key, variants in rows:
+    palette = plt.get_cmap("tab20").colors
+    for i, (label, key, variants) in enumerate(rows):
         curves = variants[0]["curves"]
         if not curves["horizon"]:
             continue
         style = {"lw": 2.2, "color": "k"} if key == "fdn" else ({"ls": ":", "color": "grey"} if key == "constant"
-                                                                else {"lw": 1.0})
+                                                                else {"lw": 1.0, "color": palette[i % 20]})
         for ax, m in zip(axes, ("wrmse_norm", "prmse_norm", "crps_norm"), strict=True):
             vals = np.mean([v["curves"][m] for v in variants], axis=0)
             ax.plot(np.asarray(curves["horizon"]) * 10, vals, label=label, **style)
