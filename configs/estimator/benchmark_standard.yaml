@@ -14,7 +14,12 @@ extra_seeds: [1]
 best_baselines: 3
 train: {epochs: 5, batch_size: 64, lr: 1.0e-3, window_stride: 10, max_steps_per_epoch: 60, pct_start: 0.3, grad_clip: 1.0}
 model_train:
-  gpr: {max_steps_per_epoch: 20}     # 1,024 inducing points x 6 tasks: ~1.6 s per step on one core (100 steps)
+  # GPR: 1,024 inducing points x 6 tasks cost ~1.6 s per step on one core, so 100 steps; with so few steps the
+  # authors' lr 1e-3 and gpytorch's default lengthscale (0.69 in 24 z-scored dimensions: every kernel value ~e^-50)
+  # leave it at its prior mean, hence peak lr 1e-2 and an initial lengthscale of sqrt(24) (budget deviations).
+  gpr: {max_steps_per_epoch: 20, lr: 1.0e-2}
+model_overrides:
+  gpr: {lengthscale_init: 4.9}
 curve_horizons: [1, 5, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100]
 ablation_all_horizons: true
 ablation_segment_s: 60   # Table V on the centred 60 s of windows of each test episode (Tables II-IV: whole episodes)

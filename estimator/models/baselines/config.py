@@ -180,6 +180,9 @@ class GPRConfig(BaselineConfig):
     """M, inducing points per task (initialised from the first M shuffled training samples)."""
     score_probabilistic: bool = True
     """True: scored with its predictive variance (fix of digest §7 item 2); False: by its mean only (authors)."""
+    lengthscale_init: float = 0.0
+    """initial ARD lengthscale (z-scored input units); 0 = gpytorch's default softplus(0) = 0.69 (authors). In 4n = 24
+    dimensions that default makes every kernel value ~exp(-50), so short (CPU budget) runs set ~sqrt(4n)."""
     init: str = "pytorch"
     """GPR keeps gpytorch's initialisation (the authors skip initialize_params for it)."""
 

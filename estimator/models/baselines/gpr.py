@@ -57,6 +57,9 @@ class SparseGPR(BaselineModel):
         init = torch.randn(config.n_outputs, config.num_inducing, config.n_features, generator=generator)
         self.gp = _svgp(config.n_outputs, init)
         self.likelihood = gpytorch.likelihoods.MultitaskGaussianLikelihood(num_tasks=config.n_outputs)
+        if config.lengthscale_init > 0:
+            self.gp.covar_module.base_kernel.lengthscale = torch.full_like(
+                self.gp.covar_module.base_kernel.lengthscale, config.lengthscale_init)
         self.num_data = 0
         """training samples the ELBO is weighted by (set by :meth:`prepare_training`)."""
         self.finish_init(seed)
