@@ -254,10 +254,15 @@ class StreamingEstimator:
             last sample), or the constant predictor for streams without a usable forecast; std inflated by
             ``invalid_std_factor`` for degraded streams.
         """
-        steps = np.array([self.forecaster.horizon_index(h) for h in np.atleast_1d(horizons_s)], dtype=np.int64)
-        if steps.size and steps.max() + self.refresh_period > self.pred_len:
-            raise ValueError(f"StreamingEstimator.horizon_estimate: horizon {int(steps.max()) + 1} samples + "
-                             f"refresh_period {self.refresh_period} - 1 exceeds the horizon T={self.pred_len}")
+        key = tuple(np.atleast_1d(horizons_s).tolist())
+        cache = self.__dict__.setdefault("_horizon_steps", {})
+        steps = cache.get(key)
+        if steps is None:
+            steps = np.array([self.forecaster.horizon_index(h) for h in key], dtype=np.int64)
+            if steps.size and steps.max() + self.refresh_period > self.pred_len:
+                raise ValueError(f"StreamingEstimator.horizon_estimate: horizon {int(steps.max()) + 1} samples + "
+                                 f"refresh_period {self.refresh_period} - 1 exceeds the horizon T={self.pred_len}")
+            cache[key] = steps
         use = getattr(self, "_last_use", np.zeros(self.n_streams, dtype=bool))
         degraded = getattr(self, "_last_degraded", np.zeros(self.n_streams, dtype=bool))
         h = np.minimum(steps[None, :] + self._age[:, None], self.pred_len - 1)  # (S, H)

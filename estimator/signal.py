@@ -363,6 +363,20 @@ def savgol_kernels(window: int = 31, polyorder: int = 3, fs_hz: float = 100.0) -
     return _savgol_kernels_cached(int(window), int(polyorder), fs_hz)
 
 
+def _sosfilt_one(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
+    """One sample of ``scipy.signal.sosfilt`` (direct form II transposed, the same operation order): x (B, 1, C),
+    zi (n_sections, B, 2, C) updated in place; returns the filtered (B, 1, C)."""
+    cur = x[:, 0, :]
+    for k in range(sos.shape[0]):
+        b0, b1, b2, _, a1, a2 = sos[k]
+        z = zi[k]
+        new = b0 * cur + z[:, 0]
+        z[:, 0] = (b1 * cur - a1 * new) + z[:, 1]
+        z[:, 1] = b2 * cur - a2 * new
+        cur = new
+    return cur[:, None, :]
+
+
 def _trailing_fir(extended: np.ndarray, kernels: np.ndarray, n_out: int, axis: int) -> np.ndarray:
     """``out[d, ..., k, ...] = sum_j kernels[d, j] · extended[..., k + j, ...]`` for k < n_out (time on ``axis``).
 
@@ -370,6 +384,9 @@ def _trailing_fir(extended: np.ndarray, kernels: np.ndarray, n_out: int, axis: i
     sample does not depend on how many samples are computed at once (bit-identical block vs. streaming).
     """
     window = kernels.shape[1]
+    if n_out == 1 and axis == 1 and extended.ndim == 3:  # one tick: all products at once, then the same ordered sum
+        prod = kernels[:, :, None, None] * np.moveaxis(extended, 1, 0)[None]  # (2, window, B, n)
+        return np.add.reduce(prod, axis=1)[:, :, None, :]  # reduction over a non-inner axis: sequential in j
     coeff = kernels.reshape(kernels.shape + (1,) * extended.ndim)  # (2, window, 1, ...)
     index = [slice(None)] * extended.ndim
     index[axis] = slice(0, n_out)
@@ -641,7 +658,10 @@ class CausalInputFilter:
         if any_fresh:
             self._q0[fresh] = q_arr[fresh, 0]
         raw = np.concatenate([q_arr - self._q0[:, None, :], u_arr - self._u_offset[:, None, :]], axis=2)
-        filtered, self._zi = scipy.signal.sosfilt(self.sos, raw, axis=1, zi=self._zi)
+        if m == 1:  # one tick (the online case): the same recursion as sosfilt, without its per-call overhead
+            filtered = _sosfilt_one(self.sos, raw, self._zi)
+        else:
+            filtered, self._zi = scipy.signal.sosfilt(self.sos, raw, axis=1, zi=self._zi)
         dq_f = filtered[:, :, :n]
         if any_fresh:
             self._history[fresh] = dq_f[fresh, :1, :]
