@@ -83,7 +83,7 @@ def bench_step(steps: int) -> None:
     t0 = time.perf_counter()
     for _ in range(1000):
         obs_src.update(q6, u6)
-    print(f"[step] model observer (estimator, excluded from the budget): {1e3 * (time.perf_counter() - t0):.3f} ms")
+    print(f"[step] model observer (estimator, excluded from the budget): {(time.perf_counter() - t0):.3f} ms per step")
 
 
 def bench_observer(episodes: int, seconds: float) -> None:
