@@ -788,7 +788,7 @@ def run_benchmark(data_dir: str, out_dir: str | os.PathLike[str], profile: Bench
                  list(ctx.train_names), list(ctx.test_names))
         runs = plan_runs(prof)
         # time estimate from throughput measured here (cached in calibration.json for resumed runs)
-        cal_path = out / f"calibration_{device.replace(':', '-')}.json"
+        cal_path = out / f"calibration_{device.replace(':', '-')}_{torch.get_num_threads()}threads.json"
         cal = json.loads(cal_path.read_text()) if cal_path.is_file() else {}
         missing = sorted({r.model for r in runs} - set(cal))
         train_eps = ctx.select(ctx.train_names)
@@ -811,6 +811,11 @@ def run_benchmark(data_dir: str, out_dir: str | os.PathLike[str], profile: Bench
         lines = [f"estimated time of profile {prof.name!r} on this machine: {_duration(total_s)} in total, "
                  f"{_duration(left_s)} left ({len(done)} of {len(rows)} (run, seed) entries done); "
                  f"{n_test} test windows"]
+        load, cores = os.getloadavg()[0], os.cpu_count() or 1
+        lines.append(f"  (throughput measured now with {torch.get_num_threads()} torch thread(s), load average "
+                     f"{load:.1f} on {cores} cores" + ("; the machine is busy: the estimate and the run are slower "
+                                                       "than on an idle machine - fewer threads help when it is "
+                                                       "shared)" if load > cores + 0.5 else ")"))
         for rid, s, sec in rows:
             mark = "done" if (rid, s) in done else _duration(sec)
             lines.append(f"  {rid:<20} seed {s}: {mark}")
