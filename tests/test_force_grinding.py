@@ -124,14 +124,18 @@ def test_action_drives_the_normal_force_and_removal():
 
 
 def test_reward_terms():
-    r = ForceGrindingReward(force_error_scale=50.0, force_limit=300.0)
+    r = ForceGrindingReward(force_error_scale=50.0, force_error_clip=4.0, force_limit=300.0)
     t = r.terms(150.0, 100.0, True, 1e-6, False)
     assert t["reward_force_error"] == pytest.approx(-1.0) and t["reward_removal"] == pytest.approx(1.0)
     assert t["reward_force_limit"] == 0.0 and t["reward_workspace"] == 0.0
-    over = r.terms(600.0, 100.0, True, 0.0, True)
+    over = r.terms(450.0, 100.0, True, 0.0, True)
     assert over["reward_force_error"] == pytest.approx(-4.0)  # clipped
-    assert over["reward_force_limit"] == pytest.approx(-5.0) and over["reward_workspace"] == -10.0
+    assert over["reward_force_limit"] == pytest.approx(-2.5) and over["reward_workspace"] == -10.0
+    assert r.terms(5000.0, 100.0, True, 0.0, False)["reward_force_limit"] == pytest.approx(-5.0)  # capped spike
     assert r.terms(0.0, 100.0, False, 0.0, False)["reward_force_error"] == pytest.approx(-2.0)
+    relative = ForceGrindingReward()  # default: error relative to the set-point
+    assert relative.terms(150.0, 100.0, True, 0.0, False)["reward_force_error"] == pytest.approx(-0.5)
+    assert relative.terms(300.0, 200.0, True, 0.0, False)["reward_force_error"] == pytest.approx(-0.5)
     with pytest.raises(ValueError, match="force_limit"):
         ForceGrindingReward(force_limit=0.0)
 

@@ -16,9 +16,10 @@ workspace_high: null            #   z from 3 cm below the original surface to 0.
 terminate_outside_workspace: true
 terminate_over_limit: false
 force_error_weight: 1.0         # penalty per force_error_scale of |normal-force error| per tick
-force_error_scale: 50.0         # N
-force_error_clip: 4.0           # cap on the scaled error per tick
+force_error_scale: null         # N (null: the episode's set-point, i.e. a relative error)
+force_error_clip: 2.0           # cap on the scaled error per tick
 removal_weight: 1.0             # reward per cm^3 removed
 force_limit: 300.0              # N, hard normal-force limit
 force_limit_weight: 5.0         # penalty per unit relative normal-force excess per tick
+force_limit_clip: 1.0           # cap on the relative excess per tick
 workspace_weight: 10.0          # penalty per tick outside the workspace

@@ -121,8 +121,9 @@ class ForceGrindingEnv(gym.Env):
         terminate_outside_workspace: end the episode when the drum leaves the box [True].
         terminate_over_limit: end the episode when the true normal force exceeds ``force_limit`` [False].
         force_error_weight, force_error_scale, force_error_clip, removal_weight, force_limit, force_limit_weight,
-            workspace_weight: reward parameters, see :class:`fdn_env.envs.force_reward.ForceGrindingReward`
-            [1.0, 50.0 N, 4.0, 1.0, 300.0 N, 5.0, 10.0].
+            workspace_weight, force_limit_clip: reward parameters, see
+            :class:`fdn_env.envs.force_reward.ForceGrindingReward` [1.0, None (relative), 2.0, 1.0, 300.0 N, 5.0,
+            10.0, 1.0].
         sim_config: configuration passed to :class:`fdn_env.sim.GrindingSimulator` [None].
         sim_params: default overrides for ``GrindingSimulator.reset(params=...)``; ``start``, ``seconds``,
             ``strength_scale`` and ``feed`` are set by the task [None].
@@ -148,12 +149,13 @@ class ForceGrindingEnv(gym.Env):
         terminate_outside_workspace: bool = True,
         terminate_over_limit: bool = False,
         force_error_weight: float = ForceGrindingReward.force_error_weight,
-        force_error_scale: float = ForceGrindingReward.force_error_scale,
+        force_error_scale: float | None = ForceGrindingReward.force_error_scale,
         force_error_clip: float = ForceGrindingReward.force_error_clip,
         removal_weight: float = ForceGrindingReward.removal_weight,
         force_limit: float = ForceGrindingReward.force_limit,
         force_limit_weight: float = ForceGrindingReward.force_limit_weight,
         workspace_weight: float = ForceGrindingReward.workspace_weight,
+        force_limit_clip: float = ForceGrindingReward.force_limit_clip,
         sim_config: dict[str, Any] | None = None,
         sim_params: dict[str, Any] | None = None,
         render_mode: str | None = None,
@@ -188,7 +190,7 @@ class ForceGrindingEnv(gym.Env):
         self.terminate_over_limit = bool(terminate_over_limit)
         self.reward_fn = ForceGrindingReward(
             force_error_weight, force_error_scale, force_error_clip, removal_weight, force_limit,
-            force_limit_weight, workspace_weight,
+            force_limit_weight, workspace_weight, force_limit_clip,
         )
         self.force_limit = self.reward_fn.force_limit
         self.sim_params = dict(sim_params or {})

@@ -3,15 +3,18 @@
 Per 100 Hz tick the reward is the sum of four terms, each reported in ``info`` under its key
 (:data:`FORCE_REWARD_TERMS`):
 
-* ``reward_force_error`` = −``force_error_weight`` × min(|f_n − f_set| / ``force_error_scale``, ``force_error_clip``)
-  while the drum is in contact, with ``f_n`` the TRUE normal contact force (N) and ``f_set`` the episode's set-point;
-  out of contact the error is the full set-point (an agent that lifts off is not rewarded for it);
+* ``reward_force_error`` = −``force_error_weight`` × min(|f_n − f_set| / s, ``force_error_clip``) while the drum is
+  in contact, with ``f_n`` the TRUE normal contact force (N), ``f_set`` the episode's set-point and the scale
+  s = ``force_error_scale`` (N), or the set-point itself when that is None (the default: a relative error, so
+  episodes with different set-points weigh alike); out of contact the error is the full set-point (an agent that
+  lifts off is not rewarded for it);
 * ``reward_removal`` = ``removal_weight`` × material removed during the tick, cm³ (≥ 0);
-* ``reward_force_limit`` = −``force_limit_weight`` × max(0, f_n − ``force_limit``) / ``force_limit``;
+* ``reward_force_limit`` = −``force_limit_weight`` × min(max(0, f_n − ``force_limit``) / ``force_limit``,
+  ``force_limit_clip``);
 * ``reward_workspace`` = −``workspace_weight`` while the drum centre is outside the workspace box.
 
-The force-error term is linear (L1) in the error: the true force carries the cutting process's broadband
-fluctuation (tens of N), and an L1 penalty keeps single chip-fracture spikes from dominating the return.
+The force terms are linear (L1) and capped: the true force carries the cutting process's broadband fluctuation
+(tens of N) and occasional kN spikes, which must not dominate the return.
 """
 
 from __future__ import annotations
@@ -31,28 +34,33 @@ class ForceGrindingReward:
 
     Attributes:
         force_error_weight: penalty per ``force_error_scale`` of |normal-force error| per tick [1.0].
-        force_error_scale: normal-force error that costs ``force_error_weight`` per tick, N [50.0].
-        force_error_clip: cap on the scaled error per tick (bounds the penalty of a force spike) [4.0].
+        force_error_scale: normal-force error that costs ``force_error_weight`` per tick, N; None = the episode's
+            set-point (relative error) [None].
+        force_error_clip: cap on the scaled error per tick (bounds the penalty of a force spike) [2.0].
         removal_weight: reward per cm³ of material removed [1.0].
         force_limit: normal force above which the limit penalty starts (the hard limit), N [300.0].
         force_limit_weight: penalty per unit of relative normal-force excess per tick [5.0].
+        force_limit_clip: cap on the relative excess per tick [1.0].
         workspace_weight: penalty per tick outside the workspace [10.0].
     """
 
     force_error_weight: float = 1.0
-    force_error_scale: float = 50.0
-    force_error_clip: float = 4.0
+    force_error_scale: float | None = None
+    force_error_clip: float = 2.0
     removal_weight: float = 1.0
     force_limit: float = 300.0
     force_limit_weight: float = 5.0
     workspace_weight: float = 10.0
+    force_limit_clip: float = 1.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
+            if value is None and name == "force_error_scale":
+                continue
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"ForceGrindingReward: {name} must be finite and >= 0, got {value!r}")
-        for name in ("force_error_scale", "force_limit", "force_error_clip"):
-            if getattr(self, name) <= 0:
+        for name in ("force_error_scale", "force_limit", "force_error_clip", "force_limit_clip"):
+            if getattr(self, name) is not None and getattr(self, name) <= 0:
                 raise ValueError(f"ForceGrindingReward: {name} must be > 0, got {getattr(self, name)!r}")
 
     def terms(
@@ -73,8 +81,9 @@ class ForceGrindingReward:
             outside: the drum centre is outside the workspace box.
         """
         error = abs(float(normal_force_n) - float(setpoint_n)) if contact else abs(float(setpoint_n))
-        scaled = min(error / self.force_error_scale, self.force_error_clip)
-        excess = max(float(normal_force_n) - self.force_limit, 0.0) / self.force_limit
+        scale = self.force_error_scale if self.force_error_scale is not None else max(abs(float(setpoint_n)), 1.0)
+        scaled = min(error / scale, self.force_error_clip)
+        excess = min(max(float(normal_force_n) - self.force_limit, 0.0) / self.force_limit, self.force_limit_clip)
         return {
             "reward_force_error": -self.force_error_weight * scaled,
             "reward_removal": self.removal_weight * max(float(removed_delta_m3), 0.0) * 1e6,
