@@ -12,7 +12,9 @@ row               controller ← source
 ``fdn``           impedance ← FDN delay-compensated forecast (``estimator.sources.FDNSource``)
 ``fused``         impedance ← Kalman fusion of FDN and the model observer (:mod:`policies.fusion`)
 ``observer``      impedance ← model-based observer only (:mod:`policies.observer`)
-``<name>``        impedance ← any other registered source (``estimator.sources.register_source``), e.g. a baseline
+``<name>``        impedance ← any other registered source (``estimator.sources.register_source``)
+``baseline``      impedance ← a baseline checkpoint (``baseline_checkpoint``, e.g. the best of ``fdn benchmark``)
+                  through ``FDNSource``
 ``open_loop``     scripted infeed to a fixed depth, no force feedback (:class:`policies.impedance.OpenLoopFeed`)
 ``rl:<file>``     a trained SB3 policy (``--policies DIR``) with its wrench source
 ================  =================================================================================
@@ -73,6 +75,8 @@ class ClosedLoopConfig:
         fdn_horizon_s: FDN forecast horizon used by the controller and the fusion, s.
         fused_primary: the learned source the ``fused`` row fuses with the observer (a registered name).
         policies_dir: directory of trained SB3 policies (``*.zip``) to add as rows, or None.
+        baseline_checkpoint: checkpoint of an estimator baseline (any model ``FDNSource`` loads); adds the
+            ``baseline`` row.
         dropout_at_s, dropout_s, dropout_mode: estimator dropout window (None: none), s, s, nan|missing|raise.
         gains: impedance gain overrides (fields of ``ImpedanceGains``).
         fusion: ``FusionConfig`` overrides of the fused row.
@@ -89,6 +93,7 @@ class ClosedLoopConfig:
     fdn_horizon_s: float = 0.1
     fused_primary: str = "fdn"
     policies_dir: str | None = None
+    baseline_checkpoint: str | None = None
     dropout_at_s: float | None = None
     dropout_s: float = 0.5
     dropout_mode: str = "nan"
@@ -301,6 +306,10 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
             src = make_source(name, horizons_s=hs, static_s=static_s)
         elif name == "fdn":
             src = make_source("fdn", forecaster=cfg.checkpoint, horizons_s=hs, static_s=static_s)
+        elif name == "baseline":
+            if not cfg.baseline_checkpoint:
+                raise ValueError("closed-loop: the 'baseline' row needs baseline_checkpoint (--baseline CKPT)")
+            src = make_source("fdn", forecaster=cfg.baseline_checkpoint, horizons_s=hs, static_s=static_s)
         elif name == "fused":
             extra = {"forecaster": cfg.checkpoint} if cfg.fused_primary == "fdn" else {}
             src = make_source("fused", primary=cfg.fused_primary, horizons_s=hs, static_s=static_s,
@@ -374,7 +383,10 @@ def build_rows(cfg: ClosedLoopConfig) -> list[Row]:
     from policies.impedance import OpenLoopFeed
 
     rows = []
-    for name in cfg.rows:
+    names = list(cfg.rows)
+    if cfg.baseline_checkpoint and "baseline" not in names:
+        names.insert(names.index("open_loop") if "open_loop" in names else len(names), "baseline")
+    for name in names:
         if name == "open_loop":
             rows.append(Row("open_loop", lambda env: OpenLoopFeed(env=env), None, "open_loop"))
         else:

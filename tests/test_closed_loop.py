@@ -89,9 +89,9 @@ def test_fdn_and_fused_rows_with_a_tiny_checkpoint(tmp_path):
 
     ckpt = tiny_fdn_checkpoint(tmp_path / "tiny", steps=5)
     cfg = ClosedLoopConfig(rows=("fdn", "fused"), sessions=("soft",), episodes=1, episode_seconds=2.0,
-                           checkpoint=str(ckpt))
+                           checkpoint=str(ckpt), baseline_checkpoint=str(ckpt))
     results = run_closed_loop(cfg, tmp_path / "run", progress=False)
     by_row = {r["row"]: r for r in results}
-    assert set(by_row) == {"fdn", "fused"}
+    assert set(by_row) == {"fdn", "fused", "baseline"}
     assert np.isfinite(by_row["fused"]["nis_per_dof"]) and np.isnan(by_row["fdn"]["nis_per_dof"])
     assert all(np.isfinite(r["rms_force_error_N"]) for r in results)

@@ -36,6 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--seed", type=int, default=0, help="first seed (default: %(default)s)")
     parser.add_argument("--seconds", type=float, default=None, help="feed phase per episode, s (env default)")
     parser.add_argument("--checkpoint", default="default", help="FDN checkpoint directory or 'default'")
+    parser.add_argument("--baseline", default=None,
+                        help="checkpoint of an estimator baseline (e.g. the best of fdn benchmark): adds a row")
     parser.add_argument("--horizon", type=float, default=0.1,
                         help="FDN forecast horizon used, s (default: %(default)s)")
     parser.add_argument("--fused-primary", default="fdn", help="source the fused row fuses with the observer")
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = ClosedLoopConfig(
         rows=tuple(args.rows or DEFAULT_ROWS), sessions=tuple(args.sessions), episodes=args.episodes,
         seed0=args.seed, episode_seconds=args.seconds, checkpoint=args.checkpoint, fdn_horizon_s=args.horizon,
-        fused_primary=args.fused_primary,
+        fused_primary=args.fused_primary, baseline_checkpoint=args.baseline,
         policies_dir=args.policies, dropout_at_s=args.dropout_at, dropout_s=args.dropout_s,
         dropout_mode=args.dropout_mode, gains=json.loads(args.gains) if args.gains else {},
         fusion=json.loads(args.fusion) if args.fusion else {},
