@@ -51,7 +51,8 @@ def main() -> None:
 
     t0 = time.perf_counter()
     gain = calibrate_force_gain(gym.make(ENV_ID))
-    print(f"calibrated gain: {gain:.1f} N per unit action (nominal material, mid feed) in {time.perf_counter() - t0:.1f} s")
+    print(f"calibrated gain: {gain:.1f} N per unit action (nominal material, mid feed), "
+          f"{time.perf_counter() - t0:.1f} s")
     venv = DummyVecEnv([lambda: TrueNormalForceObservation(gym.make(ENV_ID))])
     policies = {
         "zero": _Zero(),
