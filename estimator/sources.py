@@ -504,7 +504,8 @@ class NoneSource:
     privileged = False
 
     def __init__(self, n_streams: int = 1, horizons_s: Sequence[float] = (0.1,),
-                 prior_std: Sequence[float] | None = None) -> None:
+                 prior_std: Sequence[float] | None = None, static_s: float | None = None) -> None:
+        del static_s  # accepted (and unused) so every built-in source takes the same constructor keywords
         self.n_streams = _check_streams(n_streams, "NoneSource")
         self.horizons_s = _check_horizons(horizons_s, "NoneSource")
         self.prior_std = PRIOR_STD.copy() if prior_std is None else np.broadcast_to(

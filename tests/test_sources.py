@@ -223,7 +223,8 @@ def test_a_failing_source_never_reaches_the_caller_as_nan(mode: str) -> None:
 def test_registry() -> None:
     assert {"fdn", "sensor", "delayed", "none"} <= set(source_names())
     assert isinstance(make_source("delayed", n_streams=2), DelayedSensorSource)
-    assert make_source("none", n_streams=3, horizons_s=(0.1, 0.2)).update(None, None).mean.shape == (3, 2, 6)
+    assert make_source("none", n_streams=3, horizons_s=(0.1, 0.2), static_s=3.0).update(None, None).mean.shape == (
+        3, 2, 6)
     with pytest.raises(KeyError, match="unknown wrench source 'kalman'"):
         make_source("kalman")
     register_source("test_zero", lambda **kw: NoneSource(**kw))

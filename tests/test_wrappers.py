@@ -317,3 +317,6 @@ def test_gym_make_wrench_source_gives_the_wrapped_env(ckpt: str, tmp_path: Path)
     src = SensorSource(n_streams=2)
     with pytest.raises(ValueError, match="n_streams=2"):
         WrenchObservation(gym.make("fdn_env/GrindingReplay-v0"), src)
+    vec = gym.make_vec("fdn_env/GrindingReplay-v0", 2, vectorization_mode="sync", wrench_source="none")
+    obs, _ = vec.reset(seed=0)  # each sub-env wrapped on its own (VectorWrenchObservation batches the calls)
+    assert obs["wrench_mean"].shape == (2, 1, 6) and not obs["wrench_valid"].any()
