@@ -297,12 +297,13 @@ def plot_reconstruction(
     t = idx[sl] / fs_hz
     fig, axes = plt.subplots(len(channels), 1, figsize=(11, 2.6 * len(channels)), sharex=True, squeeze=False)
     for ax, c in zip(axes[:, 0], channels, strict=True):
-        ax.plot(t, rec.label[k][sl, c], color="k", lw=0.8, label="label")
-        ax.plot(t, rec.mean[k][sl, c], color="tab:blue", lw=0.8, label="mean (trend + residual)")
-        ax.plot(t, rec.trend[k][sl, c], color="tab:orange", lw=1.0, label="trend")
         if rec.std is not None:
             m, s = rec.mean[k][sl, c], rec.std[k][sl, c]
             ax.fill_between(t, m - 3 * s, m + 3 * s, color="tab:blue", alpha=0.2, lw=0, label="mean ± 3σ")
+        ax.plot(t, rec.label[k][sl, c], color="0.35", lw=0.7, label="label", zorder=2)
+        # the trend dashed and under the mean, so the mean (trend + residual) stays visible where they coincide
+        ax.plot(t, rec.trend[k][sl, c], color="tab:orange", lw=1.0, ls="--", label="trend", zorder=3)
+        ax.plot(t, rec.mean[k][sl, c], color="tab:blue", lw=0.9, label="mean (trend + residual)", zorder=4)
         ax.set_ylabel(names[c])
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8, ncol=4)
