@@ -73,6 +73,16 @@ def run_study(args: argparse.Namespace) -> None:
     from policies.sb3 import evaluate_run, train_policy
 
     out = Path(args.out)
+    if "fdn" in args.obs:  # fail before hours of training, not in the middle
+        from estimator.weights import resolve_checkpoint
+
+        try:
+            ckpt = resolve_checkpoint(args.checkpoint)
+        except FileNotFoundError as exc:
+            raise SystemExit(f"--checkpoint {args.checkpoint}: {exc}") from None
+        if not (ckpt / "checkpoint.json").is_file():
+            raise SystemExit(f"--checkpoint {args.checkpoint}: {ckpt} holds no checkpoint.json (an FDN checkpoint "
+                             "directory written by fdn train)")
     runs = [(obs, seed) for obs in args.obs for seed in args.seeds]
     pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]
     log.info("study: %d runs (%s x seeds %s), %d pending, %d steps each, %d eval episodes",
