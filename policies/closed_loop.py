@@ -16,7 +16,8 @@ row               controller ← source
 ``baseline``      impedance ← a baseline checkpoint (``baseline_checkpoint``, e.g. the best of ``fdn benchmark``)
                   through ``FDNSource``
 ``open_loop``     scripted infeed to a fixed depth, no force feedback (:class:`policies.impedance.OpenLoopFeed`)
-``rl:<file>``     a trained SB3 policy (``--policies DIR``) with its wrench source
+``rl:<run>``      a trained SB3 policy (``--policies DIR``: ``fdn train-policy`` run directories) with its own
+                  wrench observation and normaliser
 ================  =================================================================================
 
 Per tick the harness feeds ``(q, Δp, F/T in base)`` of the env to the row's source, writes ``wrench_mean``,
@@ -329,53 +330,52 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
     return make
 
 
-class _SB3Policy:
-    """An SB3 model fed with the keys (and shapes) of its own observation space from the harness observation."""
-
-    def __init__(self, model: Any):
-        self.model = model
-        space = model.observation_space
-        self.keys = list(getattr(space, "spaces", {}) or [])
-
-    def predict(self, obs: dict, state: Any = None, episode_start: Any = None, deterministic: bool = True):
-        if self.keys:
-            missing = [k for k in self.keys if k not in obs]
-            if missing:
-                raise KeyError(f"closed-loop: the SB3 policy needs observation keys {missing} the harness lacks")
-            obs = {k: np.asarray(obs[k], dtype=np.float32).reshape(self.model.observation_space[k].shape)
-                   for k in self.keys}
-        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
-
-
 def _rl_rows(cfg: ClosedLoopConfig) -> list[Row]:
-    """Rows for the SB3 policies ``<policies_dir>/*.zip``; an optional ``<name>.json`` beside each gives ``algo``
-    (PPO | SAC | TD3 | A2C | DDPG; else tried in that order) and ``source`` (the wrench source it was trained with,
-    default ``"fdn"``)."""
+    """One row per trained SB3 run under ``policies_dir`` (a ``fdn train-policy`` run directory, or a directory of
+    them: each holds ``run.json``, ``model.zip`` and optionally ``vecnormalize.pkl``). The runs are scored through
+    their own evaluation env (``policies.sb3``: the same wrench observation wrapper and observation normaliser as in
+    training) with ``policies.force_eval.evaluate_episodes`` — the same seeds, sessions and contract-§5 metrics as
+    the other rows (no traces, no NIS)."""
     if not cfg.policies_dir:
         return []
     directory = Path(cfg.policies_dir)
     if not directory.is_dir():
         raise FileNotFoundError(f"closed-loop: --policies {directory} is not a directory")
-    rows = []
-    for path in sorted(directory.glob("*.zip")):
-        meta_path = path.with_suffix(".json")
-        meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else {}
-        source_name = str(meta.get("source", "fdn"))
+    runs = [directory] if (directory / "run.json").is_file() else sorted(
+        p.parent for p in directory.glob("*/run.json"))
+    if not runs:
+        raise FileNotFoundError(f"closed-loop: no training run (run.json) in {directory} or its subdirectories")
+    return [Row(f"rl:{run.name}", lambda env, run=run: run, None, "rl") for run in runs]
 
-        def make_policy(env: Any, path: Path = path, meta: dict = meta) -> Any:
-            import stable_baselines3 as sb3
 
-            names = [meta["algo"]] if "algo" in meta else ["PPO", "SAC", "TD3", "A2C", "DDPG"]
-            last: Exception | None = None
-            for algo in names:
-                try:
-                    return _SB3Policy(getattr(sb3, algo.upper()).load(str(path), device="cpu"))
-                except Exception as exc:  # noqa: BLE001 - try the next algorithm
-                    last = exc
-            raise RuntimeError(f"closed-loop: cannot load SB3 policy {path}: {last}")
+def _rl_episode(run_dir: Path, cfg: ClosedLoopConfig, session: str, seed: int, cache: dict) -> dict[str, Any]:
+    """Metrics of one seeded episode of the SB3 run ``run_dir`` on ``session`` (cached eval env and model)."""
+    from stable_baselines3.common.vec_env import VecNormalize
 
-        rows.append(Row(f"rl:{path.stem}", make_policy, _source_factory(source_name, cfg), "rl"))
-    return rows
+    from policies.force_eval import evaluate_episodes
+    from policies.sb3 import _algo_class, load_run, make_vec_env
+
+    key = (str(run_dir), session)
+    if key not in cache:
+        config = load_run(run_dir)
+        env_kwargs = {**config.env_kwargs, **cfg.env_kwargs, "session": session}
+        if cfg.episode_seconds is not None:
+            env_kwargs["episode_seconds"] = float(cfg.episode_seconds)
+        venv = make_vec_env(config.env_id, config.obs, 1, seed, env_kwargs, "dummy", None, config.source_kwargs)
+        norm = run_dir / "vecnormalize.pkl"
+        if norm.is_file():
+            venv = VecNormalize.load(str(norm), venv)
+            venv.training = False
+            venv.norm_reward = False
+        cache[key] = (venv, _algo_class(config.algo).load(str(run_dir / "model.zip"), device="cpu"))
+    venv, model = cache[key]
+    t0 = time.perf_counter()
+    row = evaluate_episodes(venv, model, [seed])[0]
+    wall = time.perf_counter() - t0
+    sim = float(row.get("steps", 0)) * 0.01
+    row.update(wall_s=wall, sim_s=sim, wall_per_sim=wall / sim if sim else float("nan"), nis_per_dof=float("nan"))
+    row.pop("seed", None)
+    return row
 
 
 def build_rows(cfg: ClosedLoopConfig) -> list[Row]:
@@ -469,6 +469,7 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
     results: list[dict[str, Any]] = []
     envs: dict[str, Any] = {}
     built: dict[tuple[str, str], tuple[Any, Any]] = {}
+    rl_cache: dict = {}
     bar = tqdm(jobs, desc="closed-loop", unit="episode", disable=not progress)
     for row, session, seed in bar:
         stem = f"{row.name.replace(':', '_')}__{session}__{seed}"
@@ -482,6 +483,13 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
             except (json.JSONDecodeError, KeyError):
                 pass
         bar.set_postfix_str(f"{row.name} {session} seed {seed}")
+        if row.kind == "rl":
+            result = {"row": row.name, "session": session, "seed": int(seed),
+                      **_rl_episode(row.make_policy(None), cfg, session, seed, rl_cache)}
+            _atomic_write(path, lambda p, r=result: p.write_text(json.dumps({"config_key": key, "result": r},
+                                                                            indent=1)))
+            results.append(result)
+            continue
         env = envs.get(session) or envs.setdefault(session, _make_env(cfg, session))
         if (row.name, session) not in built:
             built[(row.name, session)] = (row.make_policy(env), row.make_source(env) if row.make_source else None)
@@ -494,6 +502,8 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
         results.append(result)
     for env in envs.values():
         env.close()
+    for venv, _ in rl_cache.values():
+        venv.close()
     summary = summarise_rows(results)
     table = format_table(summary)
     _atomic_write(out / "closed_loop.md", lambda p: p.write_text(table + "\n\n" + metric_legend() + "\n"))

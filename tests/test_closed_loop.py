@@ -95,3 +95,18 @@ def test_fdn_and_fused_rows_with_a_tiny_checkpoint(tmp_path):
     assert set(by_row) == {"fdn", "fused", "baseline"}
     assert np.isfinite(by_row["fused"]["nis_per_dof"]) and np.isnan(by_row["fdn"]["nis_per_dof"])
     assert all(np.isfinite(r["rms_force_error_N"]) for r in results)
+
+
+@pytest.mark.slow
+def test_trained_sb3_run_is_a_row(tmp_path):
+    from fdn_env.cli import main
+
+    run = tmp_path / "runs" / "ppo_sensor"
+    assert main(["train-policy", "--algo", "ppo", "--obs", "sensor", "--steps", "256", "--n-envs", "1",
+                 "--vec-env", "dummy", "--episodes", "0", "--eval-freq", "100000", "--out", str(run),
+                 "--no-progress"]) == 0
+    cfg = ClosedLoopConfig(rows=("sensor",), sessions=("soft",), episodes=1, episode_seconds=1.0,
+                           policies_dir=str(tmp_path / "runs"))
+    results = run_closed_loop(cfg, tmp_path / "out", progress=False)
+    rl = [r for r in results if r["row"] == "rl:ppo_sensor"]
+    assert len(rl) == 1 and np.isfinite(rl[0]["rms_force_error_N"]) and rl[0]["session"] == "soft"

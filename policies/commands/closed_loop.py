@@ -41,7 +41,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--horizon", type=float, default=0.1,
                         help="FDN forecast horizon used, s (default: %(default)s)")
     parser.add_argument("--fused-primary", default="fdn", help="source the fused row fuses with the observer")
-    parser.add_argument("--policies", default=None, help="directory of trained SB3 policies (*.zip) to add as rows")
+    parser.add_argument("--policies", default=None,
+                        help="a fdn train-policy run directory, or a directory of them, to add as rows")
     parser.add_argument("--dropout-at", type=float, default=None, help="estimator dropout start, s (none)")
     parser.add_argument("--dropout-s", type=float, default=0.5, help="dropout length, s (default: %(default)s)")
     parser.add_argument("--dropout-mode", default="nan", choices=["nan", "missing", "raise"])
