@@ -109,4 +109,5 @@ def test_trained_sb3_run_is_a_row(tmp_path):
                            policies_dir=str(tmp_path / "runs"))
     results = run_closed_loop(cfg, tmp_path / "out", progress=False)
     rl = [r for r in results if r["row"] == "rl:ppo_sensor"]
-    assert len(rl) == 1 and np.isfinite(rl[0]["rms_force_error_N"]) and rl[0]["session"] == "soft"
+    assert len(rl) == 1 and rl[0]["session"] == "soft"
+    assert set(METRIC_KEYS) <= set(rl[0]) and np.isfinite(rl[0]["time_over_limit_s"])  # rms is NaN without contact
