@@ -42,10 +42,11 @@ and the Δp transducers ``u`` (no valve command, no chamber pressures, no simula
    F/T sensor reports, as ``info["wrench"]``). fy, mx, mz are unobservable from J2–J4: their mean is 0 and their
    std the prior of :data:`DEFAULT_STD`. An optional output low-pass (``output_hz``) trades noise for lag.
 
-Lag and noise come out as they are (see the benchmark and the README table): the Butterworth and line alignment
-delay the estimate by roughly 30–60 ms; the std reported per component is the configured ``std`` (an rms error
-level calibrated on simulated episodes, see :data:`DEFAULT_STD`), multiplied by ``invalid_std_factor`` while the
-input is invalid.
+Lag and noise come out as they are (see the benchmark and the README table): a step of a consistent Δp reaches
+50 % of the wrench after 30 ms and 90 % after 40 ms (13 % overshoot, the 15 Hz Butterworth); the transducers'
+hydraulic lines (4–10 Hz in the simulator) add their own 20–40 ms; the std reported per component is the
+configured ``std`` (an rms error level calibrated on simulated episodes, see :data:`DEFAULT_STD`), multiplied by
+``invalid_std_factor`` while the input is invalid.
 
 Exposed as a wrench source of the protocol (``estimator.sources``): ``make_source("observer")``.
 """
