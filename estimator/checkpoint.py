@@ -181,7 +181,10 @@ def _json_ready(value: Any, where: str) -> Any:
 
 
 def _resolve_dir(path: str | os.PathLike[str]) -> Path:
-    path = Path(path)
+    """A checkpoint directory from a directory, its ``checkpoint.json`` or a shipped name (``"default"``)."""
+    from estimator.weights import resolve_checkpoint
+
+    path = resolve_checkpoint(path)
     if path.is_file() and path.name == META_FILE:
         return path.parent
     if path.is_file():

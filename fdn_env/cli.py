@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "train-policy": "policies.commands.train_policy",
     "eval-policy": "policies.commands.eval_policy",
     "closed-loop": "policies.commands.closed_loop",
+    "simulate-force": "policies.commands.simulate_force",
 }
 
 

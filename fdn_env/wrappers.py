@@ -247,10 +247,31 @@ class _Builder:
         return {k: out[k] for k in self.keys}
 
 
-def _make_source(source: Any, n_streams: int, horizons_s: Sequence[float], source_kwargs: Mapping | None
-                 ) -> GuardedSource:
+def _static_seconds(env: Any) -> float | None:
+    """The env's initial static phase, s (``static_seconds`` of the unwrapped env, e.g. ForceGrinding-v0), or None."""
+    base = getattr(env, "unwrapped", env)
+    value = getattr(base, "static_seconds", None)
+    if value is None and hasattr(env, "get_attr"):  # SB3 VecEnv
+        try:
+            value = env.get_attr("static_seconds", indices=[0])[0]
+        except Exception:  # an env without the attribute (or a vector API without indices)
+            value = None
+    return None if value is None else float(value)
+
+
+#: named sources whose offset/tare window is ``static_s`` (the wrappers default it to the env's static phase)
+_STATIC_AWARE = frozenset({"fdn", "sensor", "delayed", "observer", "fused"})
+
+
+def _make_source(source: Any, n_streams: int, horizons_s: Sequence[float], source_kwargs: Mapping | None,
+                 static_s: float | None = None) -> GuardedSource:
+    """A guarded source; a named source gets ``static_s`` (the env's static phase) unless the caller set it, so its
+    offset window never reaches into the env's contact phase."""
     if isinstance(source, str):
-        built = make_source(source, n_streams=n_streams, horizons_s=tuple(horizons_s), **dict(source_kwargs or {}))
+        kwargs = dict(source_kwargs or {})
+        if static_s is not None and "static_s" not in kwargs and source in _STATIC_AWARE:
+            kwargs["static_s"] = static_s
+        built = make_source(source, n_streams=n_streams, horizons_s=tuple(horizons_s), **kwargs)
     else:
         if source_kwargs:
             raise ValueError("source_kwargs is only used when source is a name")
@@ -299,7 +320,7 @@ class WrenchObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                                                  horizons_s=tuple(horizons_s), flatten=flatten,
                                                  source_kwargs=dict(source_kwargs or {}))
         gym.Wrapper.__init__(self, env)
-        self.source = _make_source(source, 1, horizons_s, source_kwargs)
+        self.source = _make_source(source, 1, horizons_s, source_kwargs, _static_seconds(env))
         self.horizons_s = self.source.horizons_s
         self._builder = _Builder(adapter or EnvAdapter(), env.observation_space, len(self.horizons_s), flatten,
                                  wrench_bound)
@@ -370,7 +391,7 @@ class VecWrenchObservation(_vec_env_wrapper_base()):
     def __init__(self, venv: Any, source: Any = "fdn", horizons_s: Sequence[float] = (0.1,), flatten: bool = False,
                  adapter: EnvAdapter | None = None, source_kwargs: Mapping | None = None,
                  wrench_bound: Any = None) -> None:
-        source_obj = _make_source(source, venv.num_envs, horizons_s, source_kwargs)
+        source_obj = _make_source(source, venv.num_envs, horizons_s, source_kwargs, _static_seconds(venv))
         builder = _Builder(adapter or EnvAdapter(), venv.observation_space, len(source_obj.horizons_s), flatten,
                            wrench_bound)
         super().__init__(venv, observation_space=builder.space)
@@ -468,7 +489,8 @@ class VectorWrenchObservation(gym.vector.VectorWrapper):
                  flatten: bool = False, adapter: EnvAdapter | None = None, source_kwargs: Mapping | None = None,
                  wrench_bound: Any = None) -> None:
         super().__init__(env)
-        self.source = _make_source(source, env.num_envs, horizons_s, source_kwargs)
+        self.source = _make_source(source, env.num_envs, horizons_s, source_kwargs,
+                                   _static_seconds(getattr(env, "envs", [env])[0] if hasattr(env, "envs") else env))
         self.horizons_s = self.source.horizons_s
         self._builder = _Builder(adapter or EnvAdapter(), env.single_observation_space, len(self.horizons_s),
                                  flatten, wrench_bound)

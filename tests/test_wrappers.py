@@ -320,3 +320,20 @@ def test_gym_make_wrench_source_gives_the_wrapped_env(ckpt: str, tmp_path: Path)
     vec = gym.make_vec("fdn_env/GrindingReplay-v0", 2, vectorization_mode="sync", wrench_source="none")
     obs, _ = vec.reset(seed=0)  # each sub-env wrapped on its own (VectorWrenchObservation batches the calls)
     assert obs["wrench_mean"].shape == (2, 1, 6) and not obs["wrench_valid"].any()
+
+
+def test_named_sources_use_the_envs_static_phase_for_their_offset_window():
+    """ForceGrinding-v0 holds the drum still for 0.5 s only: a 3 s offset window would average contact forces in."""
+    import gymnasium as gym
+
+    from fdn_env.wrappers import WrenchObservation
+
+    env = gym.make("fdn_env/ForceGrinding-v0", wrench_source="sensor")
+    wrapper = env
+    while not isinstance(wrapper, WrenchObservation):
+        wrapper = wrapper.env
+    assert wrapper.source.static_s == env.unwrapped.static_seconds == 0.5
+    explicit = gym.make("fdn_env/ForceGrinding-v0", wrench_source="sensor", wrench_source_kwargs={"static_s": 0.2})
+    while not isinstance(explicit, WrenchObservation):
+        explicit = explicit.env
+    assert explicit.source.static_s == 0.2
