@@ -37,6 +37,7 @@ from estimator.data import NormStats
 from estimator.episodes import umask_file_mode
 
 __all__ = [
+    "export_checkpoint",
     "CHECKPOINT_FORMAT",
     "CheckpointError",
     "LoadedCheckpoint",
@@ -570,3 +571,18 @@ def load_training_state(
     if restore_rng and "rng/torch" in tensors:
         torch.set_rng_state(tensors["rng/torch"])
     return dict(index.get("train_state", {}))
+
+
+def export_checkpoint(source: str | os.PathLike[str], directory: str | os.PathLike[str]) -> Path:
+    """Copy checkpoint ``source`` to ``directory`` for inference only: weights and metadata, no optimizer state.
+
+    The copy is re-sealed by :func:`save_checkpoint` (its ``checkpoint.json`` covered by the weights' header like
+    any checkpoint) and validated by loading it back; its ``train_state`` (split, train config, history) is kept,
+    so a shipped checkpoint still says how it was trained.
+    """
+    loaded = load_checkpoint(source)
+    out = save_checkpoint(directory, loaded.model, loaded.config, loaded.norm_stats, train_state=loaded.train_state,
+                          model_class=str(loaded.meta.get("model_class", "FDN")),
+                          extra=loaded.meta.get("extra") or None)
+    load_checkpoint(out)
+    return out

@@ -1,0 +1,59 @@
+"""The shipped default estimator (``estimator.load("default")``, package data ``estimator/weights/default``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import estimator
+from configs import load_yaml
+from estimator.checkpoint import CheckpointError, load_checkpoint, read_checkpoint_json
+from estimator.weights import DEFAULT_CHECKPOINT_DIR
+
+pytestmark = pytest.mark.skipif(not (DEFAULT_CHECKPOINT_DIR / "checkpoint.json").is_file(),
+                                reason="the default checkpoint is not installed")
+
+#: TrainConfig fields that describe where a run read and wrote, not how it trained
+_RUN_LOCAL = {"data_dir", "out_dir", "profile", "num_threads", "progress", "device"}
+
+
+def test_default_loads_offline_validated_and_forecasts_in_physical_units():
+    forecaster = estimator.load("default")
+    history = np.zeros((forecaster.seq_len, forecaster.n_inputs))
+    fc = forecaster.forecast(history)
+    assert fc.mean.shape == (1, forecaster.pred_len, 6) and np.isfinite(fc.mean).all()
+    assert (fc.std > 0).all()  # the probabilistic head is shipped
+    assert load_checkpoint("default").directory == DEFAULT_CHECKPOINT_DIR
+
+
+def test_shipped_checkpoint_was_trained_by_the_documented_command():
+    """README/configs: ``fdn train ... --profile quick --config configs/estimator/train_ship.yaml``."""
+    meta = read_checkpoint_json("default")
+    trained = meta["train_state"]["train_config"]
+    documented = load_yaml("estimator/train_ship.yaml")
+    for key, value in documented.items():
+        assert trained[key] == value, key
+    quick = load_yaml("estimator/train_quick.yaml")
+    steps = trained["epochs"] * trained["max_steps_per_epoch"]
+    assert steps > quick["epochs"] * quick["max_steps_per_epoch"]  # stronger than the quick profile
+    assert meta["train_state"]["step"] == steps
+    assert set(meta["train_state"]["split"]["test"]) == {"soft-3", "soft-4", "stiff-5", "stiff-6"}
+
+
+def test_shipped_checkpoint_is_small_and_has_no_optimizer_state():
+    files = sorted(p.name for p in DEFAULT_CHECKPOINT_DIR.iterdir())
+    assert files == ["checkpoint.json", "model.safetensors"]
+    assert sum((DEFAULT_CHECKPOINT_DIR / f).stat().st_size for f in files) <= 8_000_000
+
+
+def test_tampered_copy_of_the_shipped_checkpoint_is_refused(tmp_path):
+    import json
+    import shutil
+
+    copy = tmp_path / "ckpt"
+    shutil.copytree(DEFAULT_CHECKPOINT_DIR, copy)
+    doc = json.loads((copy / "checkpoint.json").read_text())
+    doc["norm_stats"]["std_o"][0] *= 10.0
+    (copy / "checkpoint.json").write_text(json.dumps(doc))
+    with pytest.raises(CheckpointError, match="std_o|norm_stats"):
+        load_checkpoint(copy)
