@@ -51,6 +51,7 @@ __all__ = [
     "make_source",
     "register_source",
     "source_names",
+    "stream_mask",
     "supports_stream_ids",
 ]
 
@@ -120,8 +121,8 @@ def supports_stream_ids(source: Any) -> bool:
 # ----------------------------------------------------------------------------------------------------------------
 
 
-def _stream_mask(stream_ids: Any, n_streams: int, where: str) -> np.ndarray:
-    """(S,) bool mask from None (all), an int, indices or a bool mask."""
+def stream_mask(stream_ids: Any, n_streams: int, where: str = "stream_mask") -> np.ndarray:
+    """(S,) bool mask from None (all), an int, indices or a bool mask; ``where`` names the caller in errors."""
     mask = np.zeros(n_streams, dtype=bool)
     if stream_ids is None:
         mask[:] = True
@@ -336,7 +337,7 @@ class FDNSource:
     def reset(self, stream_ids: Any = None, u_offset: np.ndarray | None = None, **kwargs: Any) -> None:
         """Forget the selected streams; ``u_offset`` (n,) or (S_sel, n) fixes their offset (else it is estimated
         again when ``u_offset`` was not given at construction). Other keywords (e.g. ``seed``) are ignored."""
-        mask = _stream_mask(stream_ids, self.n_streams, "FDNSource.reset")
+        mask = stream_mask(stream_ids, self.n_streams, "FDNSource.reset")
         self.estimator.reset(mask, u_offset=u_offset)
         self._offset.reset(mask, final=not self.auto_offset or u_offset is not None)
 
@@ -347,7 +348,7 @@ class FDNSource:
         s, n = self.n_streams, self.n_joints
         q_arr, ok_q = _rows(q, s, n, "q", "FDNSource.update")
         u_arr, ok_u = _rows(u, s, n, "u", "FDNSource.update")
-        sel = _stream_mask(stream_ids, s, "FDNSource.update")
+        sel = stream_mask(stream_ids, s, "FDNSource.update")
         ok = ok_q & ok_u
         win = self._offset
         first, completing, _ = win.step(u_arr, ok, sel)
@@ -438,7 +439,7 @@ class SensorSource:
     def reset(self, stream_ids: Any = None, seed: int | Sequence[int] | None = None, **kwargs: Any) -> None:
         """Forget the selected streams; ``seed`` reseeds their noise generators: an int ``k`` gives the selected
         streams, in order, ``k, k + 1, ...`` (like SB3's ``VecEnv.seed``), a sequence gives one seed per stream."""
-        mask = _stream_mask(stream_ids, self.n_streams, f"{type(self).__name__}.reset")
+        mask = stream_mask(stream_ids, self.n_streams, f"{type(self).__name__}.reset")
         self._offset.reset(mask)
         self._buffer[mask] = 0.0
         self._buffer_ok[mask] = False
@@ -462,7 +463,7 @@ class SensorSource:
         ``stream_ids``: only these streams consume their row (see :class:`WrenchSource`)."""
         s = self.n_streams
         meas, ok = _rows(measurement, s, 6, "measurement", f"{type(self).__name__}.update")
-        sel = _stream_mask(stream_ids, s, f"{type(self).__name__}.update")
+        sel = stream_mask(stream_ids, s, f"{type(self).__name__}.update")
         idx = np.flatnonzero(sel)
         win = self._offset
         _, completing, _ = win.step(meas, ok, sel)
@@ -513,11 +514,11 @@ class NoneSource:
 
     def reset(self, stream_ids: Any = None, **kwargs: Any) -> None:
         """Nothing to forget (the stream ids are checked)."""
-        _stream_mask(stream_ids, self.n_streams, "NoneSource.reset")
+        stream_mask(stream_ids, self.n_streams, "NoneSource.reset")
 
     def update(self, q: Any = None, u: Any = None, measurement: Any = None, stream_ids: Any = None
                ) -> WrenchEstimate:
-        _stream_mask(stream_ids, self.n_streams, "NoneSource.update")
+        stream_mask(stream_ids, self.n_streams, "NoneSource.update")
         s, h = self.n_streams, len(self.horizons_s)
         flags = np.zeros(s, dtype=bool)
         return WrenchEstimate(np.zeros((s, h, 6)), np.broadcast_to(self.prior_std, (s, h, 6)).copy(), flags,
@@ -574,7 +575,7 @@ class GuardedSource:
             self._warned = True
 
     def reset(self, stream_ids: Any = None, **kwargs: Any) -> None:
-        mask = _stream_mask(stream_ids, self.n_streams, "GuardedSource.reset")
+        mask = stream_mask(stream_ids, self.n_streams, "GuardedSource.reset")
         self._good_mean[mask] = 0.0
         self._good_std[mask] = self.prior_std
         self._has_good[mask] = False
@@ -602,7 +603,7 @@ class GuardedSource:
         their last estimate.
         """
         s, h = self.n_streams, len(self.horizons_s)
-        sel = _stream_mask(stream_ids, s, "GuardedSource.update")
+        sel = stream_mask(stream_ids, s, "GuardedSource.update")
         part = not sel.all()
         if part and not self._inner_masks:
             mean, std = self._out_mean.copy(), self._out_std.copy()

@@ -10,7 +10,7 @@ from estimator.episodes import Episode
 from fdn_env.operator import PHASES, ScriptedOperator
 from fdn_env.sim import GrindingSimulator, SimConfig
 
-__all__ = ["simulate_episode", "ROBOT_NAME", "MAX_EPISODE_S"]
+__all__ = ["simulate_episode", "episode_from_steps", "ROBOT_NAME", "MAX_EPISODE_S"]
 
 ROBOT_NAME = "hydra_uw3_sim"
 #: hard cap on a plan-driven episode, s
@@ -104,21 +104,32 @@ def simulate_episode(
         "mujoco_version": mujoco.__version__,
         "wrench_true_convention": "sensor reading of the cutting wrench, base frame, about the sensor origin",
     }
+    return episode_from_steps(rows, sim.dt, metadata, {"phase": np.array(phases, dtype=np.int8)})
+
+
+def episode_from_steps(steps: list, dt: float, metadata: dict, extras: dict | None = None) -> Episode:
+    """An :class:`Episode` from a list of the simulator's 100 Hz :class:`~fdn_env.sim.SimStep` samples.
+
+    Readings (``q``, ``u`` = Δp, raw F/T, sensor pose) and the ground-truth extras (``wrench_true_base``,
+    ``contact``, ``removed_volume``, ``depth``, ``tool_position``, ``qvel_true``) come from the steps; time stamps are
+    rounded to the ``dt`` grid [s]; ``extras`` adds more per-sample arrays.
+    """
+    t = np.round(np.array([s.t for s in steps], dtype=np.float64) / dt) * dt
     return Episode(
         t=t,
-        q=np.array([s.q for s in rows]),
-        u=np.array([s.dp for s in rows]),
-        wrench_raw=np.array([s.ft_raw for s in rows]),
-        sensor_rotation=np.array([s.sensor_rotation for s in rows]),
-        sensor_position=np.array([s.sensor_position for s in rows]),
+        q=np.array([s.q for s in steps]),
+        u=np.array([s.dp for s in steps]),
+        wrench_raw=np.array([s.ft_raw for s in steps]),
+        sensor_rotation=np.array([s.sensor_rotation for s in steps]),
+        sensor_position=np.array([s.sensor_position for s in steps]),
         metadata=metadata,
         extras={
-            "wrench_true_base": np.array([s.wrench_true_base for s in rows]),
-            "contact": contact,
-            "removed_volume": np.array([s.removed_volume for s in rows]),
-            "depth": depth,
-            "tool_position": tool,
-            "qvel_true": np.array([s.qvel for s in rows]),
-            "phase": np.array(phases, dtype=np.int8),
+            "wrench_true_base": np.array([s.wrench_true_base for s in steps]),
+            "contact": np.array([s.contact for s in steps], dtype=bool),
+            "removed_volume": np.array([s.removed_volume for s in steps]),
+            "depth": np.array([s.depth for s in steps]),
+            "tool_position": np.array([s.tool_position for s in steps]),
+            "qvel_true": np.array([s.qvel for s in steps]),
+            **(extras or {}),
         },
     )

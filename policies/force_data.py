@@ -21,6 +21,7 @@ import numpy as np
 
 from estimator._version import __version__
 from estimator.episodes import Episode
+from fdn_env.dataset import ROBOT_NAME, episode_from_steps
 
 __all__ = ["simulate_force_episode", "FORCE_EPISODE_SECONDS", "NOMINAL_FORCE_GAIN"]
 
@@ -84,12 +85,12 @@ def simulate_force_episode(seed: int, session: str, seconds: float | None = None
         rows.append(base._last_step)
         infos.append(info)
     env.close()
-    t = np.round(np.array([s.t for s in rows]) / dt) * dt
+    t = np.array([s.t for s in rows])
     sp = base.sim.session_params
     contact = np.array([s.contact for s in rows], dtype=bool)
     metadata = {
         "name": f"force-{session}_{seed}",
-        "robot": "hydra_uw3_sim",
+        "robot": ROBOT_NAME,
         "session": session,
         "seed": int(seed),
         "version": __version__,
@@ -109,20 +110,4 @@ def simulate_force_episode(seed: int, session: str, seconds: float | None = None
         "mujoco_version": mujoco.__version__,
         "wrench_true_convention": "sensor reading of the cutting wrench, base frame, about the sensor origin",
     }
-    return Episode(
-        t=t,
-        q=np.array([s.q for s in rows]),
-        u=np.array([s.dp for s in rows]),
-        wrench_raw=np.array([s.ft_raw for s in rows]),
-        sensor_rotation=np.array([s.sensor_rotation for s in rows]),
-        sensor_position=np.array([s.sensor_position for s in rows]),
-        metadata=metadata,
-        extras={
-            "wrench_true_base": np.array([s.wrench_true_base for s in rows]),
-            "contact": contact,
-            "removed_volume": np.array([s.removed_volume for s in rows]),
-            "depth": np.array([s.depth for s in rows]),
-            "tool_position": np.array([s.tool_position for s in rows]),
-            "qvel_true": np.array([s.qvel for s in rows]),
-        },
-    )
+    return episode_from_steps(rows, dt, metadata)
