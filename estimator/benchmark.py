@@ -32,7 +32,6 @@ import logging
 import math
 import os
 import subprocess
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -213,19 +212,9 @@ def train_config_for(profile: BenchmarkProfile, run: RunSpec, seed: int, out_dir
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    from estimator.episodes import umask_file_mode
+    from estimator.episodes import atomic_write_text
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, umask_file_mode())
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, text)
 
 
 def _json_default(value: Any) -> Any:

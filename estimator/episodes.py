@@ -34,6 +34,7 @@ from estimator._version import __version__
 
 __all__ = [
     "EPISODE_SUFFIX",
+    "atomic_write_text",
     "canonical_safetensors",
     "MANIFEST_NAME",
     "REQUIRED_METADATA",
@@ -250,6 +251,11 @@ def _atomic_write_bytes(path: Path, payload: bytes) -> None:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp_name)
         raise
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write UTF-8 ``text`` to ``path`` atomically (temporary file + fsync + rename; umask permissions)."""
+    _atomic_write_bytes(Path(path), text.encode("utf-8"))
 
 
 def save_episode(episode: Episode, path: str | os.PathLike[str]) -> Path:

@@ -192,7 +192,7 @@ class FDNConfig:
         defaults = cls()
         kwargs: dict[str, Any] = {}
         for name, value in data.items():
-            kwargs[name] = _coerce(source, name, value, getattr(defaults, name))
+            kwargs[name] = coerce_field(source, "FDNConfig", name, value, getattr(defaults, name))
         return cls(**kwargs)
 
     @classmethod
@@ -221,26 +221,34 @@ def _check_positive_int(cfg: FDNConfig, names: tuple[str, ...]) -> None:
             raise ValueError(f"FDNConfig.{name}={value!r} must be a positive int")
 
 
-def _coerce(source: str, name: str, value: Any, default: Any) -> Any:
-    """Check ``value`` against the type of the field's default; ints are accepted for float fields."""
+def coerce_field(source: str, cls_name: str, name: str, value: Any, default: Any) -> Any:
+    """Check a config value against the type of its field's default (the strict YAML/JSON loading of every model
+    config): bool, int, float (ints accepted), str, tuple of ints, mapping; raises ``TypeError`` naming
+    ``source: cls_name.name``."""
+    where = f"{source}: {cls_name}.{name}"
     if isinstance(default, bool):
         if not isinstance(value, bool):
-            raise TypeError(f"{source}: FDNConfig.{name} must be a bool, got {value!r}")
+            raise TypeError(f"{where} must be a bool, got {value!r}")
         return value
     if isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, int):
-            raise TypeError(f"{source}: FDNConfig.{name} must be an int, got {value!r}")
+            raise TypeError(f"{where} must be an int, got {value!r}")
         return value
     if isinstance(default, float):
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise TypeError(f"{source}: FDNConfig.{name} must be a number, got {value!r}")
+            raise TypeError(f"{where} must be a number, got {value!r}")
         return float(value)
     if isinstance(default, str):
         if not isinstance(value, str):
-            raise TypeError(f"{source}: FDNConfig.{name} must be a string, got {value!r}")
+            raise TypeError(f"{where} must be a string, got {value!r}")
         return value
+    if isinstance(default, tuple):
+        if not isinstance(value, list | tuple) or not all(isinstance(v, int) and not isinstance(v, bool)
+                                                          for v in value):
+            raise TypeError(f"{where} must be a list of ints, got {value!r}")
+        return tuple(value)
     if isinstance(default, dict):
         if not isinstance(value, dict):
-            raise TypeError(f"{source}: FDNConfig.{name} must be a mapping, got {value!r}")
+            raise TypeError(f"{where} must be a mapping, got {value!r}")
         return dict(value)
     return value

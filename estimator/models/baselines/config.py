@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
+from estimator.models.fdn_config import coerce_field
+
 __all__ = [
     "BaselineConfig",
     "MINNConfig",
@@ -104,7 +106,7 @@ class BaselineConfig:
         if unknown:
             raise KeyError(f"{source}: unknown {cls.__name__} key(s) {unknown}; valid keys: {sorted(known)}")
         defaults = cls()
-        kwargs = {k: _coerce(source, cls.__name__, k, v, getattr(defaults, k)) for k, v in data.items()}
+        kwargs = {k: coerce_field(source, cls.__name__, k, v, getattr(defaults, k)) for k, v in data.items()}
         return cls(**kwargs)
 
     @classmethod
@@ -116,36 +118,6 @@ class BaselineConfig:
 
     def replace(self, **changes: Any) -> BaselineConfig:
         return dataclasses.replace(self, **changes)
-
-
-def _coerce(source: str, cls_name: str, name: str, value: Any, default: Any) -> Any:
-    where = f"{source}: {cls_name}.{name}"
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise TypeError(f"{where} must be a bool, got {value!r}")
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise TypeError(f"{where} must be an int, got {value!r}")
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise TypeError(f"{where} must be a number, got {value!r}")
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise TypeError(f"{where} must be a string, got {value!r}")
-        return value
-    if isinstance(default, tuple):
-        if not isinstance(value, list | tuple) or not all(isinstance(v, int) and not isinstance(v, bool)
-                                                          for v in value):
-            raise TypeError(f"{where} must be a list of ints, got {value!r}")
-        return tuple(value)
-    if isinstance(default, dict):
-        if not isinstance(value, dict):
-            raise TypeError(f"{where} must be a mapping, got {value!r}")
-        return dict(value)
-    return value
 
 
 @dataclass(frozen=True)
