@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from fdn_env.envs.force_reward import FORCE_REWARD_TERMS
+from policies.force_metrics import episode_force_metrics
 
 __all__ = ["METRIC_COLUMNS", "evaluate_episodes", "episode_force_metrics", "summarise", "write_table"]
 
@@ -35,38 +36,6 @@ METRIC_COLUMNS = (
     "removed_volume_cm3",
     "rms_depth_error_mm",
 )
-
-
-def _local_episode_force_metrics(
-    normal_force: np.ndarray,
-    setpoint: np.ndarray,
-    contact: np.ndarray,
-    removed_volume_m3: float,
-    depth_error: np.ndarray,
-    dt: float,
-    force_limit: float,
-) -> dict[str, float]:
-    """Contract §5 metrics (fallback until ``policies.force_metrics`` exists); arrays (N,), SI units."""
-    f = np.asarray(normal_force, dtype=np.float64)
-    err = f - np.asarray(setpoint, dtype=np.float64)
-    c = np.asarray(contact, dtype=bool)
-    in_contact = err[c]
-    return {
-        "rms_force_error_N": float(np.sqrt(np.mean(in_contact**2))) if in_contact.size else float("nan"),
-        "max_abs_force_error_N": float(np.max(np.abs(in_contact))) if in_contact.size else float("nan"),
-        "time_over_limit_s": float(np.count_nonzero(f > force_limit) * dt),
-        "removed_volume_cm3": float(removed_volume_m3) * 1e6,
-        "rms_depth_error_mm": float(np.sqrt(np.mean(np.asarray(depth_error, dtype=np.float64) ** 2)) * 1e3),
-    }
-
-
-def episode_force_metrics(*args: Any, **kwargs: Any) -> dict[str, float]:
-    """``policies.force_metrics.episode_force_metrics`` when available (contract §5), else the local twin."""
-    try:
-        from policies.force_metrics import episode_force_metrics as shared
-    except ImportError:
-        shared = _local_episode_force_metrics
-    return dict(shared(*args, **kwargs))
 
 
 def evaluate_episodes(
