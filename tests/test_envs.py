@@ -242,7 +242,9 @@ def test_divergence_truncates_with_a_finite_observation(monkeypatch):
     assert truncated and not terminated and info["diverged"] is True
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
     np.testing.assert_array_equal(obs, obs_prev)
-    assert reward == 0.0
+    # diverging is penalised, never a way out of the other penalties
+    assert reward == -env.reward_fn.divergence_penalty < 0 and info["reward_divergence"] == reward
+    assert reward == pytest.approx(sum(info[k] for k in REWARD_TERMS))
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(2))
 

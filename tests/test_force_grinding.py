@@ -182,3 +182,12 @@ def test_render_rgb_array():
     env.close()
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
     assert ForceGrindingEnv(**SHORT).render() is None
+
+
+def test_divergence_is_penalised_not_a_way_out():
+    reward = ForceGrindingReward()
+    terms = reward.diverged_terms()
+    assert set(terms) == set(FORCE_REWARD_TERMS)
+    assert terms["reward_divergence"] == -reward.divergence_penalty < 0
+    assert sum(terms.values()) < sum(reward.terms(5000.0, 100.0, True, 0.0, True).values())  # worse than any step
+    assert reward.terms(100.0, 100.0, True, 0.0, False)["reward_divergence"] == 0.0

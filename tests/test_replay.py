@@ -147,7 +147,8 @@ def test_reward_parameters_are_validated():
         GrindingReward(force_limit=0.0)
     terms = GrindingReward().terms(1e-6, 0.002, True, 500.0, True)
     assert terms == pytest.approx(
-        {"reward_removal": 10.0, "reward_depth": -0.02, "reward_force": -0.25, "reward_workspace": -1.0}
+        {"reward_removal": 10.0, "reward_depth": -0.02, "reward_force": -0.25, "reward_workspace": -1.0,
+         "reward_divergence": 0.0}
     )
 
 

@@ -36,7 +36,7 @@ true-force P controller.
   term in ``info``; the force-error term starts after the static phase.
 * **Termination**: the drum centre leaves the workspace box (``terminate_outside_workspace``), or the normal force
   exceeds ``force_limit`` with ``terminate_over_limit``. **Truncation**: ``static_seconds + episode_seconds``
-  elapsed, or the physics diverged (``info["diverged"]``).
+  elapsed, or the physics diverged (``info["diverged"]``; that step costs ``-divergence_penalty``).
 * **info**: every ``Grinding-v0`` key (``t``, ``wrench``, ``ft_raw``, ``removed_volume``, ``contact``, ``depth``,
   ``tool_position``, ``diverged``, ``session``, ``valve_command``; ``reward_depth`` and ``reward_force`` are 0.0 —
   Grinding-v0's terms, not part of this reward) plus ``ft_base`` (raw F/T rotated into the base frame, (6,)),
@@ -121,9 +121,9 @@ class ForceGrindingEnv(gym.Env):
         terminate_outside_workspace: end the episode when the drum leaves the box [True].
         terminate_over_limit: end the episode when the true normal force exceeds ``force_limit`` [False].
         force_error_weight, force_error_scale, force_error_clip, removal_weight, force_limit, force_limit_weight,
-            workspace_weight, force_limit_clip: reward parameters, see
+            workspace_weight, force_limit_clip, divergence_penalty: reward parameters, see
             :class:`fdn_env.envs.force_reward.ForceGrindingReward` [1.0, None (relative), 2.0, 1.0, 300.0 N, 5.0,
-            10.0, 1.0].
+            10.0, 1.0, 500.0].
         sim_config: configuration passed to :class:`fdn_env.sim.GrindingSimulator` [None].
         sim_params: default overrides for ``GrindingSimulator.reset(params=...)``; ``start``, ``seconds``,
             ``strength_scale`` and ``feed`` are set by the task [None].
@@ -156,6 +156,7 @@ class ForceGrindingEnv(gym.Env):
         force_limit_weight: float = ForceGrindingReward.force_limit_weight,
         workspace_weight: float = ForceGrindingReward.workspace_weight,
         force_limit_clip: float = ForceGrindingReward.force_limit_clip,
+        divergence_penalty: float = ForceGrindingReward.divergence_penalty,
         sim_config: dict[str, Any] | None = None,
         sim_params: dict[str, Any] | None = None,
         render_mode: str | None = None,
@@ -190,7 +191,7 @@ class ForceGrindingEnv(gym.Env):
         self.terminate_over_limit = bool(terminate_over_limit)
         self.reward_fn = ForceGrindingReward(
             force_error_weight, force_error_scale, force_error_clip, removal_weight, force_limit,
-            force_limit_weight, workspace_weight, force_limit_clip,
+            force_limit_weight, workspace_weight, force_limit_clip, divergence_penalty,
         )
         self.force_limit = self.reward_fn.force_limit
         self.sim_params = dict(sim_params or {})
@@ -386,8 +387,9 @@ class ForceGrindingEnv(gym.Env):
         if bool(s.diverged) or not self._finite(s):
             assert self._last_obs is not None
             self._ended = True
-            info = self._info(self._last_step, dict.fromkeys(FORCE_REWARD_TERMS, 0.0), True, valve, static)
-            return {k: v.copy() for k, v in self._last_obs.items()}, 0.0, False, True, info
+            terms = self.reward_fn.diverged_terms()
+            info = self._info(self._last_step, terms, True, valve, static)
+            return {k: v.copy() for k, v in self._last_obs.items()}, float(sum(terms.values())), False, True, info
         self._last_step = s
         removed = float(s.removed_volume)
         outside = self._outside(s.tool_position)

@@ -1,6 +1,6 @@
 """The constant-force grinding task's reward (``fdn_env/ForceGrinding-v0``).
 
-Per 100 Hz tick the reward is the sum of four terms, each reported in ``info`` under its key
+Per 100 Hz tick the reward is the sum of five terms, each reported in ``info`` under its key
 (:data:`FORCE_REWARD_TERMS`):
 
 * ``reward_force_error`` = −``force_error_weight`` × min(|f_n − f_set| / s, ``force_error_clip``) while the drum is
@@ -11,7 +11,9 @@ Per 100 Hz tick the reward is the sum of four terms, each reported in ``info`` u
 * ``reward_removal`` = ``removal_weight`` × material removed during the tick, cm³ (≥ 0);
 * ``reward_force_limit`` = −``force_limit_weight`` × min(max(0, f_n − ``force_limit``) / ``force_limit``,
   ``force_limit_clip``);
-* ``reward_workspace`` = −``workspace_weight`` while the drum centre is outside the workspace box.
+* ``reward_workspace`` = −``workspace_weight`` while the drum centre is outside the workspace box;
+* ``reward_divergence`` = −``divergence_penalty`` on the step where the physics diverges (then truncated; every
+  other term 0), so diverging is never a way out of the other penalties.
 
 The force terms are linear (L1) and capped: the true force carries the cutting process's broadband fluctuation
 (tens of N) and occasional kN spikes, which must not dominate the return.
@@ -25,7 +27,8 @@ import numpy as np
 
 __all__ = ["FORCE_REWARD_TERMS", "ForceGrindingReward"]
 
-FORCE_REWARD_TERMS = ("reward_force_error", "reward_removal", "reward_force_limit", "reward_workspace")
+FORCE_REWARD_TERMS = ("reward_force_error", "reward_removal", "reward_force_limit", "reward_workspace",
+                      "reward_divergence")
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,7 @@ class ForceGrindingReward:
         force_limit_weight: penalty per unit of relative normal-force excess per tick [5.0].
         force_limit_clip: cap on the relative excess per tick [1.0].
         workspace_weight: penalty per tick outside the workspace [10.0].
+        divergence_penalty: penalty of the step on which the physics diverges [500.0].
     """
 
     force_error_weight: float = 1.0
@@ -52,6 +56,7 @@ class ForceGrindingReward:
     force_limit_weight: float = 5.0
     workspace_weight: float = 10.0
     force_limit_clip: float = 1.0
+    divergence_penalty: float = 500.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -71,7 +76,7 @@ class ForceGrindingReward:
         removed_delta_m3: float,
         outside: bool,
     ) -> dict[str, float]:
-        """The four reward terms of one tick (floats, keys :data:`FORCE_REWARD_TERMS`).
+        """The reward terms of one tick that did not diverge (floats, keys :data:`FORCE_REWARD_TERMS`).
 
         Args:
             normal_force_n: true normal contact force on the drum, N (positive pushing the drum up).
@@ -89,4 +94,9 @@ class ForceGrindingReward:
             "reward_removal": self.removal_weight * max(float(removed_delta_m3), 0.0) * 1e6,
             "reward_force_limit": -self.force_limit_weight * excess,
             "reward_workspace": -self.workspace_weight if outside else 0.0,
+            "reward_divergence": 0.0,
         }
+
+    def diverged_terms(self) -> dict[str, float]:
+        """The terms of the step on which the physics diverged: ``-divergence_penalty``, every other term 0."""
+        return {**dict.fromkeys(FORCE_REWARD_TERMS, 0.0), "reward_divergence": -self.divergence_penalty}

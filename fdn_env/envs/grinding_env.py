@@ -14,7 +14,8 @@ module is the task: observation, action mapping, reward, termination, episode le
 * **Reward** (:mod:`fdn_env.envs.reward`): material removal, depth tracking in contact, contact force above
   ``force_limit`` and leaving the workspace; each term in ``info``.
 * **Termination**: the drum centre leaves the workspace box (``terminate_outside_workspace``). **Truncation**: the
-  episode length is reached, or the physics diverges (then ``info["diverged"] = True``).
+  episode length is reached, or the physics diverges (then ``info["diverged"] = True`` and the step's reward is
+  ``-divergence_penalty``).
 * **info**: ``wrench`` — true wrench at the sensor in the base frame (N, Nm); ``ft_raw`` — the simulated F/T
   reading (sensor frame, with noise/bias/filtering); ``ft_base`` — that reading rotated into the base frame
   (``R @ f``, ``R @ m``; not offset-free: what :class:`estimator.sources.SensorSource` consumes);
@@ -84,8 +85,8 @@ class GrindingEnv(gym.Env):
             them from the block: x within 0.3 m of the block's ends, |y| <= 0.3 m, z from the original surface
             (the drum a full radius deep) to 0.5 m above it.
         terminate_outside_workspace: end the episode (terminated) when the drum leaves the box [True].
-        removal_weight, depth_weight, force_limit, force_weight, workspace_weight: reward parameters, see
-            :class:`fdn_env.envs.reward.GrindingReward` [10.0, 0.01, 400.0 N, 1.0, 1.0].
+        removal_weight, depth_weight, force_limit, force_weight, workspace_weight, divergence_penalty: reward
+            parameters, see :class:`fdn_env.envs.reward.GrindingReward` [10.0, 0.01, 400.0 N, 1.0, 1.0, 100.0].
         sim_config: configuration passed to :class:`fdn_env.sim.GrindingSimulator` [None].
         sim_params: default episode overrides for ``GrindingSimulator.reset(params=...)`` (keys of
             ``fdn_env.sessions.OVERRIDE_KEYS``, e.g. ``{"start": "slot"}``) [None]. Unless it sets ``seconds``, the
@@ -115,6 +116,7 @@ class GrindingEnv(gym.Env):
         force_limit: float = GrindingReward.force_limit,
         force_weight: float = GrindingReward.force_weight,
         workspace_weight: float = GrindingReward.workspace_weight,
+        divergence_penalty: float = GrindingReward.divergence_penalty,
         sim_config: dict[str, Any] | None = None,
         sim_params: dict[str, Any] | None = None,
         render_mode: str | None = None,
@@ -139,7 +141,8 @@ class GrindingEnv(gym.Env):
         self.warmup_seconds = float(warmup_seconds)
         self.target_depth = None if target_depth is None else float(target_depth)
         self.terminate_outside_workspace = bool(terminate_outside_workspace)
-        self.reward_fn = GrindingReward(removal_weight, depth_weight, force_limit, force_weight, workspace_weight)
+        self.reward_fn = GrindingReward(removal_weight, depth_weight, force_limit, force_weight, workspace_weight,
+                                        divergence_penalty)
         self.sim_params = dict(sim_params or {})
         self.sim = GrindingSimulator(sim_config)
         default_low, default_high = _default_workspace(self.sim)
@@ -277,8 +280,9 @@ class GrindingEnv(gym.Env):
         if diverged:
             assert self._last_obs is not None
             self._ended = True
-            info = self._info(self._last_step, dict.fromkeys(REWARD_TERMS, 0.0), True, valve)
-            return self._last_obs.copy(), 0.0, False, True, info
+            terms = self.reward_fn.diverged_terms()
+            info = self._info(self._last_step, terms, True, valve)
+            return self._last_obs.copy(), float(sum(terms.values())), False, True, info
         self._last_step = s
         removed = float(s.removed_volume)
         outside = self._outside(np.asarray(s.tool_position))

@@ -105,6 +105,7 @@ INFO_KEYS: Final = (
     "reward_depth",
     "reward_force",
     "reward_workspace",
+    "reward_divergence",
 )
 
 
