@@ -427,7 +427,8 @@ class MetricReport:
         if self.coverage:
             for level, values in self.coverage.items():
                 row(f"cover {level:.0%}", values)
-        lines.append(f"({self.n_episodes} episodes, {self.n_samples} samples per channel)")
+        episodes = f"{self.n_episodes} episode{'' if self.n_episodes == 1 else 's'}"
+        lines.append(f"({episodes}, {self.n_samples} samples per channel)")
         return "\n".join(lines)
 
     def __str__(self) -> str:

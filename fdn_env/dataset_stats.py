@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from estimator.commands import count_noun
 from estimator.episodes import Episode
 from estimator.signal import denoise_wrench, remove_static_offset, wrench_sensor_to_base
 
@@ -249,7 +250,7 @@ def format_summary(summary: dict[str, Any]) -> str:
     ]
     for session, s in summary["sessions"].items():
         lines.append(
-            f"{session}: {s['n_episodes']} episodes, {s['duration_s']:.1f} s, "
+            f"{session}: {count_noun(s['n_episodes'], 'episode')}, {s['duration_s']:.1f} s, "
             f"mean max abs f {s['mean_max_force_n']:.0f} N, "
             f"mean max abs m {s['mean_max_moment_nm']:.0f} Nm"
         )
