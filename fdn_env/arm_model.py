@@ -42,6 +42,9 @@ class ArmGeometry:
         ft_to_drum: F/T origin -> drum axis along the tool axis, m (drum contact ~ ft_to_drum + radius away).
         drum_radius, drum_width: grinder drum size, m.
         m_*: link masses, kg.
+        mount_hz, mount_zeta: elastomer tool mount between the F/T sensor and the grinder (six spring-damper joints
+            tuned on the grinder's own mass and inertia): uncoupled natural frequency, Hz, and damping ratio, -
+            (vibration-isolating elastomer mounts: 5–20 Hz, ζ 0.1–0.3; ``mount_hz = 0`` makes the mount rigid).
         block_*: gypsum block box (centre x, half sizes, top height), m.
     """
 
@@ -62,6 +65,9 @@ class ArmGeometry:
     m_wrist2: float = 3.0
     m_ft: float = 0.6
     m_grinder: float = 11.0
+    mount_hz: float = 10.0
+    mount_zeta: float = 0.2
+    mount_rot_hz: float = 10.0
     block_x0: float = 0.60
     block_x1: float = 1.10
     block_half_y: float = 0.10
@@ -82,6 +88,29 @@ class ArmGeometry:
     def as_dict(self) -> dict:
         """JSON-serialisable parameters."""
         return asdict(self)
+
+
+def _mount_joints(g: ArmGeometry, tool_drop: float) -> str:
+    """MJCF joints of the elastomer tool mount: three slides and three hinges at the grinder's flange with stiffness
+    ``m ω²`` (``I ω²`` about the flange) and damping ``2 ζ √(k m)``, ω = 2π ``mount_hz``; empty when rigid."""
+    if g.mount_hz <= 0.0:
+        return ""
+    w = 2.0 * math.pi * g.mount_hz
+    m = g.m_grinder
+    d = 0.55 * tool_drop  # flange -> grinder centre of mass, m
+    ixx, iyy, izz = (float(v) for v in _box_inertia(m, 0.12, 0.14, tool_drop).split())
+    rows = []
+    wr = 2.0 * math.pi * g.mount_rot_hz
+    joints = [("mount_x", "slide", "1 0 0", m, w), ("mount_y", "slide", "0 1 0", m, w), ("mount_z", "slide", "0 0 1", m, w)]
+    if g.mount_rot_hz > 0.0:
+        joints += [("mount_rx", "hinge", "1 0 0", ixx + m * d * d, wr), ("mount_ry", "hinge", "0 1 0", iyy + m * d * d, wr),
+                   ("mount_rz", "hinge", "0 0 1", izz, wr)]
+    for name, kind, axis, inertia, w in joints:
+        k = inertia * w * w
+        c = 2.0 * g.mount_zeta * math.sqrt(k * inertia)
+        rows.append(f'<joint name="{name}" type="{kind}" axis="{axis}" stiffness="{k:.6g}" damping="{c:.6g}"/>')
+    pad = "\n" + " " * 22
+    return pad + pad.join(rows)
 
 
 def _box_inertia(mass: float, lx: float, ly: float, lz: float) -> str:
@@ -155,7 +184,7 @@ def build_mjcf(geom: ArmGeometry | None = None) -> str:
                     <inertial pos="0 0 -0.01" mass="{g.m_ft:.6g}" diaginertia="0.001 0.001 0.001"/>
                     <geom type="cylinder" size="0.05 0.012" pos="0 0 -0.012" rgba=".2 .2 .2 1"/>
                     <site name="ft" pos="0 0 0" size="0.01"/>
-                    <body name="grinder" pos="0 0 -0.024">
+                    <body name="grinder" pos="0 0 -0.024">{_mount_joints(g, tool_drop)}
                       <inertial pos="0 0 {-0.55 * tool_drop:.6g}" mass="{g.m_grinder:.6g}"
                                 diaginertia="{_box_inertia(g.m_grinder, 0.12, 0.14, tool_drop)}"/>
                       <geom type="box" size="0.05 0.035 {0.5 * (tool_drop - 0.03):.6g}"

@@ -1,46 +1,42 @@
-"""Grinding of the gypsum block by the drum's teeth: height map, material removal, cutting wrench.
+"""Grinding of the gypsum block by the drum's picks: kerf height maps, material removal, cutting wrench.
 
 Geometry (base frame, metres). The drum (radius ``R``, width ``b``) turns about base +y at ``ω`` (100 RPM), so a
-tooth at angle ``a`` sits at ``(c_x - R sin a, c_z - R cos a)`` and moves −x at the bottom (``a = 0``) and +z on the
-front face (``a = π/2``); teeth only cut on the lower half ``|a| < π/2``. The drum spans the cut width, so the cut
-surface is invariant in y across the slot and the height map is stored as an x-profile of ``n_x`` columns of width
-``dx`` (0.5 mm); :meth:`GrindingModel.height_map` expands it to ``(n_x, n_y)`` over the block width (cells outside
-the slot keep the original surface).
+pick at angle ``a`` sits at ``(c_x - r sin a, c_z - r cos a)`` relative to the drum centre ``c`` and moves −x at the
+bottom (``a = 0``) and +z on the front face (``a = π/2``); picks cut only on the lower half ``|a| < π/2``.
 
-The drum carries many picks (``ToolParams.n_teeth``, 16–36 in the sessions) on a helix with uneven spacing and
-tip-height runout; each pick cuts a kerf ``b·lacing/n`` wide, so its chip is ``λ = n/lacing`` times the slot-mean
-chip of the y-averaged profile. Per physics step each tooth (pick) sweeps the columns its tip passes; the chip in a
-column is ``h = H - z_tip`` and the column is cut down to the tip. The teeth follow the arm's *mean* path (the drum
-pose smoothed with a 0.3 s time constant): the crushed zone and the tool's own compliance absorb the fast arm
-vibration, which otherwise locks the tooth forces into an unrealistic bouncing impact cycle. Per tooth and step:
+The drum carries ``n_strips × lacing`` picks on a helix: pick ``k`` sits at the nominal angle ``2πk/n`` (plus a
+spacing error) in kerf strip ``k mod n_strips`` of width ``b / n_strips``, so every strip is cut by ``lacing``
+picks per revolution. Each strip has its own surface profile along x (``height``, (n_strips, n_x), columns of
+``dx`` = 0.5 mm): a pick cuts the surface the previous pick of its strip left, at its actual tip position — the
+drum's real path, vibration included — so the chip thickness carries the regenerative coupling between the arm's
+vibration and the cut.
 
-* chip area ``A = Σ h dx`` and mean chip thickness ``h_c = A / (R Δa)`` along the swept arc;
-* tangential force (Kienzle, specific-energy form) ``F_t = g S b (k_c A/(R Δa) (λĥ/h0)^(-m_c) + k_te/λ)``
-  where ``ĥ`` is the tooth's smoothed chip thickness, ``S`` the local block strength (spatially correlated
-  log-normal field), ``g`` the tooth's per-pass log-normal gain (heterogeneity), times the size factor of the
-  current chip fragment: gypsum breaks brittlely, so a pick's chip comes off as a sequence of fragments of random
-  life (``chip_duration_s``) and log-normal size (``frag_cov``), a fraction ``chip_rate`` of them large breakouts
-  (``chip_amp``) — the summed cutting force is a random sum of many short fracture pulses (shot noise) rather than
-  a periodic tooth-pass train; limited by brittle fracture ``F_t <- S f_frac tanh(F_t / (S f_frac))`` (per pick);
-  radial ``F_r = K_r F_t`` (pushes the drum out of the cut), axial ``F_a = ±K_a F_t`` (pick lean);
-* the drum angle advances at the hydraulic motor's fluctuating, load-drooping speed (:class:`ToolParams`); a
-  tooth pass can miss its engagement (``miss_prob``);
-* an elastic (penalty) contact of the drum body (radius ``R - protrusion``, instantaneous pose) with uncut material;
-* the summed wrench passes a critically damped 2nd-order low-pass (``contact_filter_hz``, pick-holder compliance).
+Per pick and physics step (:func:`fdn_env.kernels.grinding_step`):
 
-The resulting wrench on the tool (force, and moment about the drum centre, base frame) is what the simulator applies
-through ``xfrc_applied``.
+* uncut chip normal to the path ``h = (H(x_tip) - z_tip) cos a`` on the pre-pass surface (piecewise linear between
+  columns); each column the tip crosses is cut down to the tip path (material removal);
+* tangential force (Kienzle) ``F_t = g S w (k_c h (max(h, h_e)/h0)^(-m_c) + k_te min(h/h_e, 1))`` with ``w`` the
+  kerf width, ``S`` the local strength (slow and fine log-normal fields), ``g`` the pick's per-pass log-normal
+  gain (heterogeneity between passes); the size effect is capped below the edge radius ``h_e`` so the force
+  stays Lipschitz in the chip;
+* radial thrust ``F_r = K_r F_t + C_pd S w v_n / v_c`` — the second term is process damping (flank indentation of
+  the wavy surface, ``v_n`` the drum's velocity into the material, ``v_c`` the cutting speed), the physical
+  stabiliser of regenerative cutting at low cutting speed; axial ``F_a = ±K_a F_t`` (pick lean);
+* the forces are integrated exactly over the arc the pick sweeps in the step (trapezoid with a node at every
+  column crossed), so the result is a time average in physical time, not a per-step sample.
 
-Implementation: the state lives in float64 arrays (``height``, ``strength``, packed tooth/scalar state) and a step is
-the compiled :func:`fdn_env.kernels.grinding_step`. The step's random draws (per-pass gains, chip fragments) come from
-``self.rand`` (``random.Random``) pre-drawn in order into a buffer, so they are bitwise the stream the pure-Python
-model drew. Parameters are packed at :meth:`GrindingModel.reset` (replace ``material``/``tool`` through ``reset``).
+The drum angle advances at the hydraulic drum motor's speed: ``ω = ω_nom (1 + w(t) − slip·min(|M_y|/M_ref, 2))``
+with ``w`` an Ornstein-Uhlenbeck flow fluctuation. The drum body (radius ``R − protrusion``) meets uncut material
+through an elastic, damped contact — a safety stop that the picks normally prevent by removing the material first.
+No filter acts on the wrench: its spectrum is what the picks, the strength fields and the arm's dynamics make of it.
+
+Random draws are counter-based (:func:`fdn_env.kernels.event_normal`): a pass's gain depends only on (seed, pick,
+pass number), so the physics step size does not change which random number an event gets.
 """
 
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -50,41 +46,31 @@ from fdn_env import kernels as _k
 __all__ = ["MaterialParams", "ToolParams", "GrindingModel", "strength_field"]
 
 TWO_PI = 2.0 * math.pi
-HALF_PI = 0.5 * math.pi
-_RBUF_SIZE = 4096  # pre-drawn random() values of the step stream
-_RBUF_MIN_LEFT = 1024  # refill before a step / tick when fewer are left (a tick draws a few tens)
-RANDOM_REFILL_AT = float(_RBUF_SIZE - _RBUF_MIN_LEFT)  # refill when the buffer cursor is past this
 
 
 @dataclass(frozen=True)
 class MaterialParams:
-    """Gypsum block cutting parameters (SI).
+    """Gypsum block cutting parameters (SI). Source classes and ranges in ``docs/physics.md``.
 
     Attributes:
-        strength_scale: session-level strength factor (soft 1, stiff ~3); multiplies ``k_c`` and ``k_te``.
+        strength_scale: session-level strength factor (soft 1, stiff ~3: UCS ratio of the two plaster mixes);
+            multiplies ``k_c`` and ``k_te``.
         kc: Kienzle specific cutting force at h0 = 1 mm, Pa (N/m²).
         mc: Kienzle exponent (size effect), -.
         kte: edge (ploughing) force per unit width, N/m.
         kr: radial/tangential force ratio.  ka: axial/tangential force ratio.
-        pass_cov: coefficient of variation of the per-tooth-pass log-normal gain.
-        chip_rate: probability that a chip fragment is a brittle breakout of a large chunk.
-        chip_amp: (lo, hi) uniform extra amplitude factor of a brittle breakout.
-        chip_duration_s: (lo, hi) uniform life of one chip fragment (time from its start to its fracture), s.
-        frag_cov: CoV of the log-normal (mean 1) size factor of each chip fragment (brittle, random fracture).
-        field_cov: CoV of the spatial strength field.  field_corr_m: its correlation length, m.
-        contact_stiffness: drum-body penalty stiffness per unit width and penetration, N/m² per m.
-        contact_filter_hz: corner frequency of the critically damped 2nd-order low-pass between the tooth-tip
-            forces and the wrench on the tool (pick-holder / crushed-zone compliance), Hz.
-        engagement_tau_s: time constant of the drum-pose smoothing used for the tooth/chip geometry, s. The teeth
-            follow the arm's mean path (the crushed zone and the tool's own compliance absorb the fast arm
-            vibration), which keeps the tooth-pass forces from locking into a bouncing impact cycle; the elastic
-            body contact uses the instantaneous pose.
-        miss_prob: probability that a tooth pass misses its engagement (the pick slides over crushed material
-            left by the previous pass); the pass gain is then multiplied by ``miss_gain``.
-        fine_cov, fine_corr_m: CoV and correlation length [m] of a fine-scale strength field (grain / pore
-            heterogeneity at the scale of one tooth pass), multiplied onto the slow field.
-        fracture_force: brittle-fracture limit of the tangential force per tooth at unit strength, N (the chip
-            breaks off): the tooth force saturates smoothly, ``F = F_cap tanh(F / F_cap)``, ``F_cap = S f_frac``.
+        edge_radius: chip thickness below which the size effect is capped (cutting-edge radius), m.
+        process_damping: flank-indentation process-damping coefficient ``C_pd``, N/m (force per unit kerf width
+            per unit ratio of the normal vibration velocity to the cutting speed).
+        flank_damping: flank-interference coefficient, N/m: extra radial force per unit kerf width per unit of the
+            path slope beyond the clearance angle (the flank indents the wavy surface).
+        clearance_angle: pick clearance (relief) angle, expressed as its tangent, -.
+        pass_cov: coefficient of variation of the per-pass log-normal force gain (rock heterogeneity).
+        field_cov: CoV of the slow spatial strength field.  field_corr_m: its correlation length, m.
+        fine_cov, fine_corr_m: CoV and correlation length [m] of the grain-scale strength field (per strip).
+        contact_stiffness: drum-body contact stiffness per unit width and arc length, N/m³ (N per m of
+            penetration per m² of contact).
+        body_damping: drum-body contact damping per unit width and arc length, N·s/m³.
     """
 
     strength_scale: float = 1.0
@@ -93,64 +79,60 @@ class MaterialParams:
     kte: float = 300.0
     kr: float = 0.6
     ka: float = 0.15
-    pass_cov: float = 0.5
-    chip_rate: float = 0.03
-    chip_amp: tuple[float, float] = (1.5, 3.0)
-    chip_duration_s: tuple[float, float] = (0.010, 0.050)
-    field_cov: float = 0.12
+    edge_radius: float = 20.0e-6
+    process_damping: float = 1.0e6
+    flank_damping: float = 2.0e6
+    clearance_angle: float = 0.10
+    pass_cov: float = 0.25
+    field_cov: float = 0.15
     field_corr_m: float = 0.02
-    contact_stiffness: float = 2.5e9
-    contact_filter_hz: float = 10.0
-    engagement_tau_s: float = 0.3
-    fracture_force: float = 75.0
-    miss_prob: float = 0.06
-    miss_gain: float = 0.15
-    fine_cov: float = 0.15
+    fine_cov: float = 0.10
     fine_corr_m: float = 1.0e-3
-    frag_cov: float = 0.7
+    contact_stiffness: float = 2.0e8  # explicit-stable (2e10 made the coupling blow up)
+    body_damping: float = 2.0e7
 
     def as_dict(self) -> dict:
         """JSON-serialisable parameters."""
-        d = asdict(self)
-        d["chip_amp"] = list(self.chip_amp)
-        d["chip_duration_s"] = list(self.chip_duration_s)
-        return d
+        return asdict(self)
 
 
 @dataclass(frozen=True)
 class ToolParams:
-    """Grinder drum: radius [m], width [m], picks, speed [RPM], per-pick height runout [m], protrusion [m].
+    """Grinder drum: radius [m], width [m], picks, speed [RPM], tip-height runout [m], protrusion [m].
 
-    A drum cutter carries many picks (``n_teeth``, 12–40) on a helix: pick ``k`` sits at the nominal angle
-    ``2πk/n`` plus a Gaussian spacing error (``pitch_jitter`` [rad]), at ``y`` winding ``lacing`` times across the
-    drum width per revolution, with a uniform tip-height (radius) error of ±``runout``. Each pick cuts a kerf of
-    width ``b·lacing/n``, so every strip of the slot is cut by ``lacing`` picks per revolution and a pick's chip is
-    ``λ = n/lacing`` times the slot-mean chip of the (y-averaged) height profile; a pick's spacing and height errors
-    change only its own strip, so they enter the slot-mean profile divided by ``λ``.
+    ``n_strips`` kerf strips of width ``width / n_strips``, each cut by ``lacing`` picks per revolution
+    (``n_teeth = n_strips × lacing`` picks on a helix), with a Gaussian angular spacing error ``pitch_jitter`` [rad]
+    and a uniform tip-radius error of ±``runout`` [m] per pick.
 
-    The drum is driven by a hydraulic motor, so its speed is not constant: ``ω = ω_nom (1 + w − slip·min(|M_y| /
-    torque_ref, 2))``, with ``w`` an Ornstein-Uhlenbeck process of standard deviation ``speed_cov`` and correlation
-    time ``speed_corr_s`` [s] (flow/pressure fluctuation of the motor circuit) and a load-dependent slip (leakage
-    grows with the motor pressure, i.e. with the cutting torque ``M_y`` [Nm]): ``slip`` is the speed droop at
-    ``torque_ref`` [Nm]. This decorrelates the tooth-pass phase within a fraction of a second.
+    The drum's hydraulic motor: ``ω = ω_nom (1 + w − slip·min(|M_y| / torque_ref, 2))``, ``w`` an
+    Ornstein-Uhlenbeck process of standard deviation ``speed_cov`` and correlation time ``speed_corr_s`` [s]
+    (flow/pressure fluctuation of the motor circuit), ``slip`` the speed droop at ``torque_ref`` [Nm] (leakage grows
+    with the motor pressure).
     """
 
     radius: float = 0.075
     width: float = 0.040
-    n_teeth: int = 24
+    n_strips: int = 2
+    lacing: int = 3
     rpm: float = 100.0
-    runout: float = 0.03e-3
-    pitch_jitter: float = 0.06
-    lacing: float = 4.0
+    runout: float = 0.05e-3
+    pitch_jitter: float = 0.03
     protrusion: float = 0.004
     speed_cov: float = 0.03
     speed_corr_s: float = 0.4
     slip: float = 0.03
     torque_ref: float = 40.0
 
+    @property
+    def n_teeth(self) -> int:
+        """Number of picks on the drum."""
+        return int(self.n_strips) * int(self.lacing)
+
     def as_dict(self) -> dict:
-        """JSON-serialisable parameters."""
-        return asdict(self)
+        """JSON-serialisable parameters (``n_teeth`` included)."""
+        d = asdict(self)
+        d["n_teeth"] = self.n_teeth
+        return d
 
 
 def strength_field(n: int, dx: float, corr_m: float, cov: float, rng: np.random.Generator) -> np.ndarray:
@@ -170,7 +152,7 @@ def strength_field(n: int, dx: float, corr_m: float, cov: float, rng: np.random.
 
 
 class GrindingModel:
-    """Height-map block + tooth cutting model. Call :meth:`reset` before :meth:`step`.
+    """Kerf height maps + pick cutting model. Call :meth:`reset` before :meth:`step`.
 
     Args:
         x0: block start (min x) in the base frame, m.  length: block length along x, m.
@@ -187,8 +169,6 @@ class GrindingModel:
         self.dx = float(dx)
         self.nx = int(round(length / dx))
         self.half_width_y = float(half_width_y)
-        self.material = MaterialParams()
-        self.tool = ToolParams()
         self.reset(MaterialParams(), ToolParams(), seed=0)
 
     # ------------------------------------------------------------------ setup
@@ -201,68 +181,64 @@ class GrindingModel:
         offset_z: float = 0.0,
         precut: tuple[float, float, float] | None = None,
     ) -> None:
-        """Restore the pristine block (height map, strength field), tool state and RNG.
+        """Restore the pristine block (height maps, strength fields), tool state and random streams.
 
         Args:
-            material, tool: parameters.  seed: RNG seed (strength field, pass gains, chipping).
+            material, tool: parameters.  seed: seed of the fields, the pick layout and the event streams.
             offset_x, offset_z: block pose offset, m.
             precut: optional ``(x_start, centre_x, centre_z)``: a slot left by an earlier pass of the drum from
                 ``x_start`` back to a drum centre at (centre_x, centre_z) (short episodes start inside it), m.
         """
+        if tool.n_strips < 1 or tool.lacing < 1:
+            raise ValueError(f"GrindingModel.reset: ToolParams n_strips={tool.n_strips} and lacing={tool.lacing} "
+                             "must be >= 1")
+        if tool.speed_corr_s <= 0 or tool.torque_ref <= 0 or tool.speed_cov < 0:
+            raise ValueError(f"GrindingModel.reset: ToolParams speed_corr_s={tool.speed_corr_s} and torque_ref="
+                             f"{tool.torque_ref} must be > 0, speed_cov={tool.speed_cov} >= 0")
+        if not (material.edge_radius > 0 and material.pass_cov >= 0 and material.process_damping >= 0):
+            raise ValueError(f"GrindingModel.reset: MaterialParams edge_radius={material.edge_radius} must be > 0, "
+                             f"pass_cov={material.pass_cov} and process_damping={material.process_damping} >= 0")
         self.material = material
         self.tool = tool
         self.x0 = self.x0_nominal + offset_x
         self.top = self.top_nominal + offset_z
         rng = np.random.default_rng(seed)
-        self.rand = random.Random(int(rng.integers(0, 2**63 - 1)))
-        field = strength_field(self.nx, self.dx, material.field_corr_m, material.field_cov, rng)
-        if material.fine_cov > 0.0:
-            field = field * strength_field(self.nx, self.dx, material.fine_corr_m, material.fine_cov, rng)
-        self.strength = np.ascontiguousarray(material.strength_scale * field, dtype=np.float64)
-        n = int(tool.n_teeth)
+        ns = int(tool.n_strips)
+        self.n_strips = ns
+        slow = strength_field(self.nx, self.dx, material.field_corr_m, material.field_cov, rng)
+        fine = np.stack([strength_field(self.nx, self.dx, material.fine_corr_m, material.fine_cov, rng)
+                         for _ in range(ns)]) if material.fine_cov > 0 else np.ones((ns, self.nx))
+        self.strength = np.ascontiguousarray(material.strength_scale * slow[None, :] * fine, dtype=np.float64)
+        n = tool.n_teeth
         self.n_teeth = n
         self.omega = tool.rpm * TWO_PI / 60.0
         self._gs = np.zeros(_k.GS_N)
         self._teeth = teeth = np.zeros((_k.T_N, n))
-        self.angle = self.rand.uniform(-math.pi, math.pi)
-        # spacing and tip-height errors act on the pick's own strip (shared with ``lacing`` picks per turn), i.e. on
-        # the slot-mean (y-averaged) profile diluted by λ = n / lacing
-        lam = max(n / tool.lacing, 1.0)
-        teeth[_k.T_OFFSET] = [TWO_PI * k / n + self.rand.gauss(0.0, tool.pitch_jitter) / lam for k in range(n)]
-        teeth[_k.T_RADIUS] = [tool.radius + self.rand.uniform(-1.0, 1.0) * tool.runout / lam for _ in range(n)]
-        # helical lacing: the picks wind ``lacing`` times across the drum width per revolution
-        teeth[_k.T_Y] = [tool.width * (((k + 0.5) * tool.lacing / n) % 1.0 - 0.5)
-                         + self.rand.uniform(-0.04, 0.04) * tool.width for k in range(n)]
-        teeth[_k.T_LEAN] = [1.0 if k % 2 == 0 else -1.0 for k in range(n)]
-        height = [self.top] * self.nx
+        k = np.arange(n)
+        teeth[_k.T_OFFSET] = TWO_PI * k / n + rng.normal(0.0, tool.pitch_jitter, n)
+        teeth[_k.T_RADIUS] = tool.radius + rng.uniform(-1.0, 1.0, n) * tool.runout
+        teeth[_k.T_STRIP] = k % ns
+        teeth[_k.T_Y] = tool.width * ((k % ns + 0.5) / ns - 0.5)
+        teeth[_k.T_LEAN] = np.where((k // ns) % 2 == 0, 1.0, -1.0)
+        teeth[_k.T_PASS] = np.nan  # no pass drawn yet
+        teeth[_k.T_LAST_I] = -1.0
+        self._gs[_k.GS_ANGLE] = rng.uniform(-math.pi, math.pi)
+        height = np.full((ns, self.nx), self.top)
         removed = 0.0
         if precut is not None:
             x_start, pcx, pcz = precut
-            R = max(self.tooth_radius.tolist())
-            for i in range(self.nx):
-                x = self.x0 + i * self.dx
-                if x > x_start:
-                    continue
-                if x >= pcx:
-                    z = pcz - R
-                elif x > pcx - R:
-                    z = pcz - math.sqrt(R * R - (x - pcx) ** 2)
-                else:
-                    continue
-                if z < height[i]:
-                    removed += (height[i] - z) * self.dx * tool.width
-                    height[i] = z
-        self.height = np.array(height, dtype=np.float64)
-        self.removed_volume = removed
+            r = float(teeth[_k.T_RADIUS].max())
+            x = self.x0 + self.dx * np.arange(self.nx)
+            z = np.full(self.nx, np.inf)
+            flat = (x <= x_start) & (x >= pcx)
+            z[flat] = pcz - r
+            front = (x < pcx) & (x > pcx - r)
+            z[front] = pcz - np.sqrt(r * r - (x[front] - pcx) ** 2)
+            cut = np.minimum(height, z[None, :])
+            removed = float(np.sum(height - cut) * self.dx * tool.width / ns)
+            height = cut
+        self.height = np.ascontiguousarray(height)
         s = math.sqrt(math.log(1.0 + material.pass_cov**2))
-        self._gain_sigma = s
-        self._gain_mu = -0.5 * s * s
-        teeth[_k.T_GAIN] = [self.rand.lognormvariate(self._gain_mu, s) for _ in range(n)]
-        teeth[_k.T_CHIP_SMOOTH] = 1e-4
-        teeth[_k.T_CHIP_STEPS] = 0.0
-        teeth[_k.T_CHIP_FACTOR] = 1.0
-        teeth[_k.T_ENGAGED] = 0.0
-        self.contact_recent = 0
         gp = np.zeros(_k.GP_N)
         gp[_k.GP_X0] = self.x0
         gp[_k.GP_DX] = self.dx
@@ -274,130 +250,88 @@ class GrindingModel:
         gp[_k.GP_KTE] = material.kte
         gp[_k.GP_KR] = material.kr
         gp[_k.GP_KA] = material.ka
-        gp[_k.GP_FCAP] = material.fracture_force
-        gp[_k.GP_ENG_TAU] = material.engagement_tau_s
-        gp[_k.GP_CHIP_RATE] = material.chip_rate
-        gp[_k.GP_CHIP_DUR_LO], gp[_k.GP_CHIP_DUR_HI] = material.chip_duration_s
-        gp[_k.GP_CHIP_AMP_LO], gp[_k.GP_CHIP_AMP_HI] = material.chip_amp
-        gp[_k.GP_GAIN_MU] = self._gain_mu
-        gp[_k.GP_GAIN_SIGMA] = self._gain_sigma
-        gp[_k.GP_FILTER_HZ] = material.contact_filter_hz
+        gp[_k.GP_H_EDGE] = material.edge_radius
+        gp[_k.GP_PD] = material.process_damping
+        gp[_k.GP_N_STRIPS] = ns
         gp[_k.GP_RADIUS] = tool.radius
         gp[_k.GP_PROTRUSION] = tool.protrusion
         gp[_k.GP_STIFFNESS] = material.contact_stiffness
+        gp[_k.GP_BODY_DAMPING] = material.body_damping
         gp[_k.GP_N_TEETH] = n
-        gp[_k.GP_R_MAX] = max(teeth[_k.T_RADIUS].tolist())
+        gp[_k.GP_R_MAX] = float(teeth[_k.T_RADIUS].max())
         gp[_k.GP_LENGTH] = self.length
         gp[_k.GP_TOP] = self.top
-        if tool.speed_corr_s <= 0 or tool.torque_ref <= 0 or tool.speed_cov < 0:
-            raise ValueError(f"GrindingModel.reset: ToolParams speed_corr_s={tool.speed_corr_s} and torque_ref="
-                             f"{tool.torque_ref} must be > 0, speed_cov={tool.speed_cov} >= 0")
         gp[_k.GP_SPEED_COV] = tool.speed_cov
         gp[_k.GP_SPEED_TAU] = tool.speed_corr_s
         gp[_k.GP_SLIP] = tool.slip
         gp[_k.GP_TORQUE_REF] = tool.torque_ref
-        gp[_k.GP_MISS_PROB] = material.miss_prob
-        gp[_k.GP_MISS_GAIN] = material.miss_gain
-        if tool.lacing <= 0 or material.frag_cov < 0:
-            raise ValueError(f"GrindingModel.reset: ToolParams.lacing={tool.lacing} must be > 0 and "
-                             f"MaterialParams.frag_cov={material.frag_cov} >= 0")
-        gp[_k.GP_LACING] = tool.lacing
-        fs = math.sqrt(math.log(1.0 + material.frag_cov**2))
-        gp[_k.GP_FRAG_MU] = -0.5 * fs * fs
-        gp[_k.GP_FRAG_SIGMA] = fs
-        self._gs[_k.GS_SPEED] = self.rand.gauss(0.0, tool.speed_cov)
-        self._gs[_k.GS_SPEED_RATIO] = 1.0
+        gp[_k.GP_GAIN_MU] = -0.5 * s * s
+        gp[_k.GP_GAIN_SIGMA] = s
+        gp[_k.GP_SEED] = float(int(rng.integers(0, 2**31 - 1)))
+        gp[_k.GP_SPEED_GRID] = 0.005
+        gp[_k.GP_FLANK] = material.flank_damping
+        gp[_k.GP_CLEARANCE] = material.clearance_angle
         self._gp = gp
-        # the step's random draws, pre-drawn in order from ``self.rand`` (bitwise the same stream)
-        self._rbuf = np.array([self.rand.random() for _ in range(_RBUF_SIZE)])
-
-    def ensure_randoms(self) -> None:
-        """Top up the pre-drawn random stream (call before a batch of steps; :meth:`step` does it itself)."""
-        used = int(self._gs[_k.GS_RCURSOR])
-        if used > RANDOM_REFILL_AT:
-            rest = self._rbuf[used:]
-            rnd = self.rand.random
-            self._rbuf = np.concatenate([rest, np.array([rnd() for _ in range(used)])])
-            self._gs[_k.GS_RCURSOR] = 0.0
+        gs = self._gs
+        gs[_k.GS_REMOVED] = removed
+        gs[_k.GS_SPEED_RATIO] = 1.0
+        gs[_k.GS_SPEED_W0] = tool.speed_cov * float(_k.event_normal(int(gp[_k.GP_SEED]), 0, 0))
+        phi = math.exp(-gp[_k.GP_SPEED_GRID] / tool.speed_corr_s)
+        gs[_k.GS_SPEED_W1] = phi * gs[_k.GS_SPEED_W0] + tool.speed_cov * math.sqrt(1.0 - phi * phi) * float(
+            _k.event_normal(int(gp[_k.GP_SEED]), 0, 1))
 
     # ------------------------------------------------------------------ packed state views
     @property
     def angle(self) -> float:
-        """Drum angle, rad."""
+        """Drum angle (unwrapped), rad."""
         return float(self._gs[_k.GS_ANGLE])
-
-    @angle.setter
-    def angle(self, value: float) -> None:
-        self._gs[_k.GS_ANGLE] = value
 
     @property
     def removed_volume(self) -> float:
         """Material removed since reset (including a pre-cut slot), m³."""
         return float(self._gs[_k.GS_REMOVED])
 
-    @removed_volume.setter
-    def removed_volume(self, value: float) -> None:
-        self._gs[_k.GS_REMOVED] = value
-
     @property
     def wrench(self) -> tuple[float, float, float, float, float, float]:
-        """Last wrench on the tool (force [N], moment about the drum centre [Nm], base frame)."""
+        """Last step-averaged wrench on the drum (force [N], moment about the drum centre [Nm], base frame)."""
         return tuple(self._gs[_k.GS_WRENCH:_k.GS_WRENCH + 6].tolist())
 
     @property
-    def tooth_offset(self) -> np.ndarray:
-        """(n_teeth,) angular tooth offsets, rad (view)."""
-        return self._teeth[_k.T_OFFSET]
+    def speed_ratio(self) -> float:
+        """Last drum speed / nominal speed, -."""
+        return float(self._gs[_k.GS_SPEED_RATIO])
+
+    @property
+    def engaged_picks(self) -> int:
+        """Number of picks that cut in the last step."""
+        return int(self._gs[_k.GS_ENGAGED])
 
     @property
     def tooth_radius(self) -> np.ndarray:
-        """(n_teeth,) tooth tip radii, m (view)."""
+        """(n_teeth,) pick tip radii, m (view)."""
         return self._teeth[_k.T_RADIUS]
-
-    @property
-    def tooth_y(self) -> np.ndarray:
-        """(n_teeth,) tooth y positions on the drum, m (view)."""
-        return self._teeth[_k.T_Y]
-
-    @property
-    def tooth_lean(self) -> np.ndarray:
-        """(n_teeth,) pick lean signs ±1 (view)."""
-        return self._teeth[_k.T_LEAN]
 
     @property
     def gain(self) -> np.ndarray:
         """(n_teeth,) current per-pass gains (view)."""
         return self._teeth[_k.T_GAIN]
 
-    @property
-    def chip_smooth(self) -> np.ndarray:
-        """(n_teeth,) smoothed chip thickness, m (view)."""
-        return self._teeth[_k.T_CHIP_SMOOTH]
-
-    @property
-    def chip_steps(self) -> np.ndarray:
-        """(n_teeth,) remaining steps of a chipping event (view, float)."""
-        return self._teeth[_k.T_CHIP_STEPS]
-
-    @property
-    def chip_factor(self) -> np.ndarray:
-        """(n_teeth,) amplitude factor of the current chipping event (view)."""
-        return self._teeth[_k.T_CHIP_FACTOR]
-
-    @property
-    def engaged_recent(self) -> np.ndarray:
-        """(n_teeth,) steps since a tooth last cut, counting down from 6 (view, float)."""
-        return self._teeth[_k.T_ENGAGED]
-
     # ------------------------------------------------------------------ queries
     def height_map(self) -> np.ndarray:
-        """(n_x, n_y) surface heights [m]: the profile across the slot, the original surface outside it (copy)."""
+        """(n_x, n_y) surface heights [m]: the kerf-strip profiles across the slot, the original surface outside it
+        (5 mm cells in y; copy)."""
         ny = max(int(round(2 * self.half_width_y / 0.005)), 3)
         y = -self.half_width_y + (np.arange(ny) + 0.5) * (2 * self.half_width_y / ny)
-        inside = np.abs(y) <= 0.5 * self.tool.width
         out = np.full((self.nx, ny), self.top)
-        out[:, inside] = self.height[:, None]
+        half = 0.5 * self.tool.width
+        inside = np.abs(y) <= half
+        strip = np.clip(((y[inside] + half) / self.tool.width * self.n_strips).astype(int), 0, self.n_strips - 1)
+        out[:, inside] = self.height[strip].T
         return out
+
+    def profile(self) -> np.ndarray:
+        """(n_x,) slot-mean surface profile (mean over the kerf strips), m."""
+        return self.height.mean(axis=0)
 
     def max_cut_depth(self) -> float:
         """Deepest point of the cut below the original surface, m."""
@@ -418,22 +352,20 @@ class GrindingModel:
         return max(0.0, self.top - (cz - self.tool.radius))
 
     # ------------------------------------------------------------------ dynamics
-    def step(self, cx: float, cy: float, cz: float, h: float) -> tuple[float, float, float, float, float, float]:
-        """Advance the drum by ``h`` [s] at centre (cx, cy, cz) [m]; returns the wrench on the tool (base frame).
+    def step(self, cx: float, cz: float, h: float) -> tuple[float, float, float, float, float, float]:
+        """Advance the drum by ``h`` [s] at centre (cx, cz) [m] (base x–z); returns the wrench on the drum.
 
         Returns:
-            ``(fx, fy, fz, mx, my, mz)``: force [N] and moment about the drum centre [Nm].
+            ``(fx, fy, fz, mx, my, mz)``: step-averaged force [N] and moment about the drum centre [Nm], base frame.
         """
-        if self._gs[_k.GS_RCURSOR] > RANDOM_REFILL_AT:
-            self.ensure_randoms()
-        gs = self._gs
-        _k.grinding_step(self._gp, gs, self._teeth, self.height, self.strength, self._rbuf, float(cx), float(cz),
-                         float(h))
-        return tuple(gs[_k.GS_WRENCH:_k.GS_WRENCH + 6].tolist())
+        if not h > 0:
+            raise ValueError(f"GrindingModel.step: h must be > 0 s, got {h!r}")
+        _k.grinding_step(self._gp, self._gs, self._teeth, self.height, self.strength, float(cx), float(cz), float(h))
+        return self.wrench
 
     def strength_at(self, x: float) -> float:
-        """Block strength factor at ``x`` [m] (nearest column; 0 off the block)."""
+        """Slot-mean block strength factor at ``x`` [m] (nearest column; 0 off the block)."""
         i = int((x - self.x0) / self.dx)
         if 0 <= i < self.nx:
-            return self.strength[i]
+            return float(self.strength[:, i].mean())
         return 0.0

@@ -1,24 +1,26 @@
-"""Valve-controlled hydraulic joint actuators (lumped-fluid model, Merritt/Watton form), pure-Python floats.
+"""Valve-controlled hydraulic joint actuators (lumped-fluid model, Merritt/Watton form).
 
 One :class:`HydraulicActuator` drives one revolute joint, either through a linear cylinder on a triangle linkage
-(J2, J3) or a rotary vane actuator (J4). Per physics step ``h``:
+(J2, J3) or a rotary vane actuator (J4). Per physics step ``h`` (:func:`fdn_env.kernels.hydraulic_step`, the one
+implementation, also used by :meth:`HydraulicActuator.step`):
 
 * spool: first-order lag ``dx_v/dt = (u - x_v) / tau_v`` with an overlap dead band ``x_db`` (fraction of stroke);
 * orifice flow of a 4/3 closed-centre valve, turbulent ``Q = K_v x_e sign(Δp) sqrt|Δp|`` with a laminar patch for
   ``|Δp| < dp_lin`` (``K_v = Q_nom / sqrt(dp_nom)``); ``x_e > 0`` connects P→A and B→T;
 * chamber continuity ``dp_A/dt = β/V_A (Q_A - A_A ẏ - C_il (p_A - p_B))``,
-  ``dp_B/dt = β/V_B (Q_B + A_B ẏ + C_il (p_A - p_B))`` with volumes from the piston position, integrated with a
-  linearised implicit Euler step on the orifice/leakage conductance (stable for any valve opening at 1 ms);
+  ``dp_B/dt = β/V_B (Q_B + A_B ẏ + C_il (p_A - p_B))`` with volumes from the piston position plus the hose/dead
+  volume, integrated with a linearised implicit Euler step on the orifice/leakage conductance;
 * force ``F = A_A p_A - A_B p_B`` and joint torque ``τ = (dl/dq) F`` with the analytic moment arm of the linkage
   ``l(q) = sqrt(a² + b² - 2ab cos(q0 + s q))`` (``ẏ = (dl/dq) q̇``), or ``τ = s D_r (p_A - p_B)`` for a rotary actuator.
 
-Seal friction (Stribeck/Coulomb + viscous) is not integrated here but handed to MuJoCo as joint ``frictionloss`` and
-``damping`` (constraint-based and implicit, hence stable at stick); :meth:`HydraulicActuator.seal_friction_torque`
-gives the pressure-dependent Coulomb level for that. Pressures are in Pa, flows in m³/s, lengths in m.
+Seal friction (Stribeck/Coulomb + viscous) is handed to MuJoCo as joint ``frictionloss`` and ``damping``
+(constraint-based and implicit, hence stable at stick); :meth:`HydraulicActuator.seal_friction_torque` gives the
+pressure-dependent Coulomb level. Pressures in Pa, flows in m³/s, lengths in m.
 
-:class:`HydraulicActuator` is the reference (pure-Python floats); the simulator runs the same update compiled
-(:func:`fdn_env.kernels.hydraulic_step`) on the arrays of :func:`pack_actuators` and mirrors the state back into
-the actuator objects after every tick (:func:`unpack_actuators`).
+Component sizes (``default_actuator_params``; source classes and ranges in ``docs/physics.md``): J2 shoulder
+cylinder 80/45 mm × 250 mm stroke with a 14.7 L/min (at 35 bar per edge) proportional valve, J3 elbow cylinder
+63/36 mm × 220 mm with 10 L/min, J4 rotary vane actuator 3.0e-5 m³/rad with 1.2 L/min; supply 16–21 MPa, relief
+23 MPa. The operator's mm/s feeds use a small fraction of the valves' 30–60 °/s reach.
 """
 
 from __future__ import annotations
@@ -67,26 +69,26 @@ class ActuatorParams:
 
     kind: str = "cylinder"
     sign: float = -1.0
-    area_a: float = math.pi * 0.063**2 / 4.0
-    area_b: float = math.pi * (0.063**2 - 0.035**2) / 4.0
-    link_a: float = 0.35
-    link_b: float = 0.12
-    link_q0: float = 0.51
-    stroke: float = 0.20
-    q_nominal: float = -0.94
+    area_a: float = math.pi * 0.080**2 / 4.0
+    area_b: float = math.pi * (0.080**2 - 0.045**2) / 4.0
+    link_a: float = 0.50
+    link_b: float = 0.14
+    link_q0: float = 0.635
+    stroke: float = 0.25
+    q_nominal: float = -0.936
     displacement: float = 3.0e-5
-    hose_volume: float = 1.2e-4
+    hose_volume: float = 2.5e-4
     beta: float = 0.9e9
-    leakage: float = 2.0e-14
-    q_nom: float = 6.0e-6
+    leakage: float = 2.0e-13
+    q_nom: float = 14.7 / 60000.0
     dp_nom: float = 3.5e6
     dp_lin: float = 0.2e6
-    tau_spool: float = 0.012
-    deadband: float = 0.03
-    coulomb_force: float = 120.0
+    tau_spool: float = 0.010
+    deadband: float = 0.02
+    coulomb_force: float = 300.0
     coulomb_pressure_coeff: float = 0.004
-    viscous: float = 400.0
-    breakaway_ratio: float = 1.2
+    viscous: float = 1000.0
+    breakaway_ratio: float = 1.3
     stribeck_velocity: float = 0.005
     relief: float = 23.0e6
 
@@ -96,32 +98,41 @@ class ActuatorParams:
 
 
 def default_actuator_params() -> tuple[ActuatorParams, ActuatorParams, ActuatorParams]:
-    """Nominal parameters of the J2 (shoulder cylinder), J3 (elbow cylinder) and J4 (rotary wrist) actuators."""
-    j2 = ActuatorParams(link_q0=0.51, q_nominal=-0.94, viscous=4000.0)
+    """Nominal parameters of the J2 (shoulder cylinder), J3 (elbow cylinder) and J4 (rotary wrist) actuators.
+
+    Each cylinder's linkage puts the piston mid-stroke with the largest moment arm at the working pose (drum at
+    x ≈ 0.9 m, cut depth ≈ 13 mm); pin-to-pin retracted length minus stroke (the dead length of end caps, piston
+    and rod guide) is 0.14 m for J2 and 0.13 m for J3.
+    """
+    j2 = ActuatorParams()
     j3 = ActuatorParams(
-        area_a=math.pi * 0.05**2 / 4.0,
-        area_b=math.pi * (0.05**2 - 0.028**2) / 4.0,
-        link_a=0.30,
-        link_b=0.11,
-        link_q0=3.02,
-        q_nominal=1.57,
-        q_nom=4.0e-6,
-        coulomb_force=90.0,
-        viscous=2000.0,
+        area_a=math.pi * 0.063**2 / 4.0,
+        area_b=math.pi * (0.063**2 - 0.036**2) / 4.0,
+        link_a=0.45,
+        link_b=0.12,
+        link_q0=3.137,
+        stroke=0.22,
+        q_nominal=1.566,
+        hose_volume=4.0e-4,
+        q_nom=10.0 / 60000.0,
+        coulomb_force=220.0,
+        viscous=400.0,
     )
     j4 = ActuatorParams(
         kind="rotary",
         sign=-1.0,
-        area_a=8.0e-5,
-        area_b=8.0e-5,
-        displacement=8.0e-5,
+        area_a=3.0e-5,
+        area_b=3.0e-5,
+        displacement=3.0e-5,
         stroke=1.5,
         q_nominal=-0.63,
-        hose_volume=4.0e-5,
-        q_nom=3.2e-6,
-        coulomb_force=8.0,
-        coulomb_pressure_coeff=0.004,
-        viscous=800.0,
+        hose_volume=4.0e-4,
+        leakage=1.0e-13,  # vane seals: ~0.06 L/min at 10 MPa (vane-actuator datasheets: tens of cm³/min)
+        q_nom=1.2 / 60000.0,
+        coulomb_force=12.0,
+        coulomb_pressure_coeff=0.002,
+        viscous=50.0,
+        stribeck_velocity=0.02,
     )
     return j2, j3, j4
 
@@ -146,38 +157,25 @@ def supply_pressure(params: SupplyParams, t: float) -> float:
     return params.pressure * (1.0 + params.ripple * math.sin(2.0 * math.pi * params.ripple_hz * t))
 
 
-def _root(dp: float, dp_lin: float, sqrt_lin: float) -> float:
-    """sign(dp) sqrt|dp| with a linear patch below ``dp_lin``."""
-    if dp >= dp_lin:
-        return math.sqrt(dp)
-    if dp <= -dp_lin:
-        return -math.sqrt(-dp)
-    return dp / sqrt_lin
-
-
-def _droot(dp: float, dp_lin: float, sqrt_lin: float) -> float:
-    """Derivative of :func:`_root` with respect to ``dp``."""
-    a = abs(dp)
-    if a >= dp_lin:
-        return 0.5 / math.sqrt(a)
-    return 1.0 / sqrt_lin
-
-
 class HydraulicActuator:
-    """State and one-step update of one valve-controlled joint actuator (pure-Python floats, no allocation)."""
+    """Parameters, packed state and one-step update of one valve-controlled joint actuator.
 
-    __slots__ = (
-        "p", "kind", "sign", "area_a", "area_b", "kv", "dp_lin", "sqrt_lin", "beta", "leak", "tau_spool",
-        "deadband", "relief", "hose", "ab2", "two_ab", "a2b2", "q0", "l_ref", "stroke", "q_nominal",
-        "pressure_a", "pressure_b", "spool", "torque", "rod_velocity",
-    )
+    The state lives in ``state`` (``kernels.HS_N``,) and the packed parameters in ``row`` (``kernels.HP_N``,);
+    :meth:`step` is :func:`fdn_env.kernels.hydraulic_step` on them (the simulator runs the same kernel on the
+    stacked arrays of :func:`pack_actuators`).
+    """
 
     def __init__(self, params: ActuatorParams):
+        from fdn_env import kernels as k
+
         if params.kind not in ("cylinder", "rotary"):
             raise ValueError(f"ActuatorParams.kind must be 'cylinder' or 'rotary', got {params.kind!r}")
-        for name in ("area_a", "area_b", "hose_volume", "beta", "q_nom", "dp_nom", "dp_lin", "tau_spool"):
+        for name in ("area_a", "area_b", "hose_volume", "beta", "q_nom", "dp_nom", "dp_lin", "tau_spool",
+                     "stroke", "stribeck_velocity"):
             if not getattr(params, name) > 0:
                 raise ValueError(f"ActuatorParams.{name} must be > 0, got {getattr(params, name)!r}")
+        if not 0.0 <= params.deadband < 1.0:
+            raise ValueError(f"ActuatorParams.deadband must be in [0, 1), got {params.deadband!r}")
         self.p = params
         self.kind = params.kind
         self.sign = float(params.sign)
@@ -186,67 +184,117 @@ class HydraulicActuator:
         else:
             self.area_a, self.area_b = float(params.area_a), float(params.area_b)
         self.kv = params.q_nom / math.sqrt(params.dp_nom)
-        self.dp_lin = float(params.dp_lin)
-        self.sqrt_lin = math.sqrt(params.dp_lin)
-        self.beta = float(params.beta)
-        self.leak = float(params.leakage)
-        self.tau_spool = float(params.tau_spool)
         self.deadband = float(params.deadband)
-        self.relief = float(params.relief)
-        self.hose = float(params.hose_volume)
         self.ab2 = params.link_a * params.link_b
         self.two_ab = 2.0 * self.ab2
         self.a2b2 = params.link_a**2 + params.link_b**2
-        self.q0 = float(params.link_q0)
-        self.stroke = float(params.stroke)
-        self.q_nominal = float(params.q_nominal)
-        self.l_ref = self.length(self.q_nominal) - 0.5 * self.stroke if self.kind == "cylinder" else 0.0
-        self.pressure_a = self.pressure_b = 2.0e6
-        self.spool = 0.0
-        self.torque = 0.0
-        self.rod_velocity = 0.0
+        self.l_ref = self.length(params.q_nominal) - 0.5 * params.stroke if self.kind == "cylinder" else 0.0
+        row = np.zeros(k.HP_N)
+        row[k.HP_ROTARY] = 1.0 if self.kind == "rotary" else 0.0
+        row[k.HP_SIGN] = self.sign
+        row[k.HP_AREA_A] = self.area_a
+        row[k.HP_AREA_B] = self.area_b
+        row[k.HP_KV] = self.kv
+        row[k.HP_DP_LIN] = params.dp_lin
+        row[k.HP_SQRT_LIN] = math.sqrt(params.dp_lin)
+        row[k.HP_BETA] = params.beta
+        row[k.HP_LEAK] = params.leakage
+        row[k.HP_TAU] = params.tau_spool
+        row[k.HP_DB] = params.deadband
+        row[k.HP_RELIEF] = params.relief
+        row[k.HP_HOSE] = params.hose_volume
+        row[k.HP_AB2] = self.ab2
+        row[k.HP_TWO_AB] = self.two_ab
+        row[k.HP_A2B2] = self.a2b2
+        row[k.HP_Q0] = params.link_q0
+        row[k.HP_L_REF] = self.l_ref
+        row[k.HP_STROKE] = params.stroke
+        row[k.HP_Q_NOMINAL] = params.q_nominal
+        row[k.HP_COULOMB] = params.coulomb_force
+        row[k.HP_COULOMB_P] = params.coulomb_pressure_coeff
+        row[k.HP_BREAKAWAY] = params.breakaway_ratio
+        row[k.HP_STRIBECK_V] = params.stribeck_velocity
+        self.row = row
+        self.state = np.zeros(k.HS_N)
+        self.state[k.HS_PA] = self.state[k.HS_PB] = 2.0e6
+
+    # ---------------------------------------------------------------- state views
+    def _get(self, col: str) -> float:
+        from fdn_env import kernels as k
+
+        return float(self.state[getattr(k, col)])
+
+    @property
+    def pressure_a(self) -> float:
+        """Chamber A pressure, Pa."""
+        return self._get("HS_PA")
+
+    @property
+    def pressure_b(self) -> float:
+        """Chamber B pressure, Pa."""
+        return self._get("HS_PB")
+
+    @property
+    def spool(self) -> float:
+        """Spool position, fraction of full opening."""
+        return self._get("HS_SPOOL")
+
+    @property
+    def torque(self) -> float:
+        """Last joint torque, Nm."""
+        return self._get("HS_TORQUE")
+
+    @property
+    def flows(self) -> tuple[float, float]:
+        """Valve flows into chambers A and B in the last step, m³/s."""
+        return self._get("HS_QA"), self._get("HS_QB")
 
     # ---------------------------------------------------------------- geometry
     def length(self, q: float) -> float:
         """Cylinder length l(q) [m] (cylinder) or swept angle s(q - q_nominal) [rad] (rotary)."""
         if self.kind == "rotary":
-            return self.sign * (q - self.q_nominal)
-        return math.sqrt(self.a2b2 - self.two_ab * math.cos(self.q0 + self.sign * q))
+            return self.sign * (q - self.p.q_nominal)
+        return math.sqrt(self.a2b2 - self.two_ab * math.cos(self.p.link_q0 + self.sign * q))
 
     def moment_arm(self, q: float) -> float:
         """dl/dq: torque per unit actuator force [m] (rotary: ``sign * D_r`` per unit Δp, m³/rad)."""
         if self.kind == "rotary":
             return self.sign * self.area_a
-        ang = self.q0 + self.sign * q
+        ang = self.p.link_q0 + self.sign * q
         return self.sign * self.ab2 * math.sin(ang) / math.sqrt(self.a2b2 - self.two_ab * math.cos(ang))
 
-    def _volumes(self, q: float) -> tuple[float, float]:
+    def piston_position(self, q: float) -> float:
+        """Piston position from the retracted end [m] (rotary: swept angle [rad]), clipped to the stroke."""
         if self.kind == "rotary":
-            y = self.sign * (q - self.q_nominal) + 0.5 * self.stroke
+            y = self.sign * (q - self.p.q_nominal) + 0.5 * self.p.stroke
         else:
             y = self.length(q) - self.l_ref
-        y = min(max(y, 0.0), self.stroke)
-        return self.hose + self.area_a * y, self.hose + self.area_b * (self.stroke - y)
+        return min(max(y, 0.0), self.p.stroke)
+
+    def chamber_volumes(self, q: float) -> tuple[float, float]:
+        """Oil volumes of chambers A and B (hose/dead volume included) at joint angle ``q``, m³."""
+        y = self.piston_position(q)
+        return self.p.hose_volume + self.area_a * y, self.p.hose_volume + self.area_b * (self.p.stroke - y)
 
     # ---------------------------------------------------------------- state
     def set_equilibrium(self, q: float, torque: float, pressure_b: float) -> None:
         """Set chamber pressures so the actuator produces ``torque`` [Nm] at ``q`` with ``p_B = pressure_b``."""
+        from fdn_env import kernels as k
+
         if self.kind == "rotary":
             dp = torque / (self.sign * self.area_a)
-            self.pressure_b = pressure_b
-            self.pressure_a = pressure_b + dp
-            if self.pressure_a < P_MIN + 0.2e6:
-                self.pressure_a = pressure_b
-                self.pressure_b = pressure_b - dp
+            pb, pa = pressure_b, pressure_b + dp
+            if pa < P_MIN + 0.2e6:
+                pa, pb = pressure_b, pressure_b - dp
         else:
             force = torque / self.moment_arm(q)
-            self.pressure_b = pressure_b
-            self.pressure_a = (force + self.area_b * pressure_b) / self.area_a
-            if self.pressure_a < P_MIN + 0.2e6:
-                self.pressure_a = pressure_b
-                self.pressure_b = (self.area_a * pressure_b - force) / self.area_b
-        self.spool = 0.0
-        self.torque = torque
+            pb = pressure_b
+            pa = (force + self.area_b * pressure_b) / self.area_a
+            if pa < P_MIN + 0.2e6:
+                pa = pressure_b
+                pb = (self.area_a * pressure_b - force) / self.area_b
+        self.state[:] = 0.0
+        self.state[k.HS_PA], self.state[k.HS_PB], self.state[k.HS_TORQUE] = pa, pb, torque
 
     @property
     def delta_p(self) -> float:
@@ -254,7 +302,7 @@ class HydraulicActuator:
         return self.pressure_a - self.pressure_b
 
     def force(self) -> float:
-        """Actuator force ``A_A p_A - A_B p_B`` [N] (rotary: Δp·D_r in Nm per unit moment arm)."""
+        """Actuator force ``A_A p_A - A_B p_B`` [N] (rotary: ``D_r Δp``, Nm per unit moment arm)."""
         return self.area_a * self.pressure_a - self.area_b * self.pressure_b
 
     def seal_friction_torque(self, q: float, qdot: float = 0.0) -> float:
@@ -262,77 +310,31 @@ class HydraulicActuator:
 
         ``F = (F_0 + c_p (p_A A_A + p_B A_B)) (1 + (k_s - 1) exp(-(v / v_s)^2))`` at rod speed ``v``.
         """
-        pr = self.p
-        load = self.area_a * self.pressure_a + self.area_b * self.pressure_b
-        r = self.moment_arm(q)
-        v = r * qdot if self.kind == "cylinder" else qdot
-        stribeck = 1.0 + (pr.breakaway_ratio - 1.0) * math.exp(-((v / pr.stribeck_velocity) ** 2))
-        level = (pr.coulomb_force + pr.coulomb_pressure_coeff * load) * stribeck
-        if self.kind == "rotary":
-            return level
-        return abs(r) * level
+        from fdn_env.kernels import seal_friction
+
+        return float(seal_friction(self.row, self.state, float(q), float(qdot)))
 
     def hydraulic_stiffness(self, q: float) -> float:
-        """Oil-column joint stiffness ``(dl/dq)² β (A_A²/V_A + A_B²/V_B)`` [Nm/rad]."""
-        va, vb = self._volumes(q)
+        """Oil-column joint stiffness ``r² β (A_A²/V_A + A_B²/V_B)`` [Nm/rad] at joint angle ``q``."""
+        va, vb = self.chamber_volumes(q)
         r = self.moment_arm(q)
-        if self.kind == "rotary":
-            return self.beta * self.area_a**2 * (1.0 / va + 1.0 / vb)
-        return r * r * self.beta * (self.area_a**2 / va + self.area_b**2 / vb)
+        return r * r * self.p.beta * (self.area_a**2 / va + self.area_b**2 / vb) if self.kind == "cylinder" else \
+            self.p.beta * self.area_a**2 * (1.0 / va + 1.0 / vb)
+
+    def full_speed(self, q: float, p_supply: float, p_load: float = 0.0) -> float:
+        """Joint speed [rad/s] at full valve opening against load pressure ``p_load`` [Pa] (Δp split over the two
+        metering edges, symmetric approximation)."""
+        edge = max(0.5 * (p_supply - P_TANK - p_load), 0.0)
+        flow = self.kv * math.sqrt(edge)
+        return flow / (self.area_a * abs(self.moment_arm(q))) if self.kind == "cylinder" else flow / self.area_a
 
     # ---------------------------------------------------------------- dynamics
     def step(self, command: float, q: float, qdot: float, p_supply: float, h: float) -> float:
-        """Advance by ``h`` [s] with valve ``command`` in [-1, 1] at joint state (q [rad], q̇ [rad/s]).
+        """Advance by ``h`` [s] with valve ``command`` in [-1, 1] at joint state (q [rad], q̇ [rad/s]); returns τ [Nm]."""
+        from fdn_env.kernels import hydraulic_step
 
-        Returns:
-            the joint torque τ [Nm].
-        """
-        self.spool += (command - self.spool) * (h / (self.tau_spool + h))
-        xv = self.spool
-        db = self.deadband
-        if xv > db:
-            xe = (xv - db) / (1.0 - db)
-        elif xv < -db:
-            xe = (xv + db) / (1.0 - db)
-        else:
-            xe = 0.0
-        pa = self.pressure_a
-        pb = self.pressure_b
-        kv = self.kv
-        lin = self.dp_lin
-        sl = self.sqrt_lin
-        if xe >= 0.0:
-            ka = kv * xe
-            qa = ka * _root(p_supply - pa, lin, sl)
-            ga = ka * _droot(p_supply - pa, lin, sl)
-            qb = -ka * _root(pb - P_TANK, lin, sl)
-            gb = ka * _droot(pb - P_TANK, lin, sl)
-        else:
-            ka = -kv * xe
-            qa = -ka * _root(pa - P_TANK, lin, sl)
-            ga = ka * _droot(pa - P_TANK, lin, sl)
-            qb = ka * _root(p_supply - pb, lin, sl)
-            gb = ka * _droot(p_supply - pb, lin, sl)
-        r = self.moment_arm(q)
-        v = r * qdot if self.kind == "cylinder" else self.sign * qdot
-        self.rod_velocity = v
-        va, vb = self._volumes(q)
-        leak = self.leak * (pa - pb)
-        ca = self.beta / va
-        cb = self.beta / vb
-        pa += h * ca * (qa - self.area_a * v - leak) / (1.0 + h * ca * (ga + self.leak))
-        pb += h * cb * (qb + self.area_b * v + leak) / (1.0 + h * cb * (gb + self.leak))
-        relief = self.relief
-        pa = P_MIN if pa < P_MIN else (relief if pa > relief else pa)
-        pb = P_MIN if pb < P_MIN else (relief if pb > relief else pb)
-        self.pressure_a = pa
-        self.pressure_b = pb
-        if self.kind == "rotary":
-            tau = self.sign * self.area_a * (pa - pb)
-        else:
-            tau = r * (self.area_a * pa - self.area_b * pb)
-        self.torque = tau
-        return tau
+        return float(hydraulic_step(self.row, self.state, float(command), float(q), float(qdot), float(p_supply),
+                                    float(h)))
 
     def with_params(self, **changes) -> HydraulicActuator:
         """A fresh actuator with some parameters replaced (state not copied)."""
@@ -340,47 +342,11 @@ class HydraulicActuator:
 
 
 def pack_actuators(actuators: Sequence[HydraulicActuator]) -> tuple[np.ndarray, np.ndarray]:
-    """Packed parameters (n, ``kernels.HP_N``) and state (n, ``kernels.HS_N``) of actuators for ``fdn_env.kernels``."""
-    from fdn_env import kernels as k
-
-    hp = np.zeros((len(actuators), k.HP_N))
-    hs = np.zeros((len(actuators), k.HS_N))
-    for j, a in enumerate(actuators):
-        p = a.p
-        row = hp[j]
-        row[k.HP_ROTARY] = 1.0 if a.kind == "rotary" else 0.0
-        row[k.HP_SIGN] = a.sign
-        row[k.HP_AREA_A] = a.area_a
-        row[k.HP_AREA_B] = a.area_b
-        row[k.HP_KV] = a.kv
-        row[k.HP_DP_LIN] = a.dp_lin
-        row[k.HP_SQRT_LIN] = a.sqrt_lin
-        row[k.HP_BETA] = a.beta
-        row[k.HP_LEAK] = a.leak
-        row[k.HP_TAU] = a.tau_spool
-        row[k.HP_DB] = a.deadband
-        row[k.HP_RELIEF] = a.relief
-        row[k.HP_HOSE] = a.hose
-        row[k.HP_AB2] = a.ab2
-        row[k.HP_TWO_AB] = a.two_ab
-        row[k.HP_A2B2] = a.a2b2
-        row[k.HP_Q0] = a.q0
-        row[k.HP_L_REF] = a.l_ref
-        row[k.HP_STROKE] = a.stroke
-        row[k.HP_Q_NOMINAL] = a.q_nominal
-        row[k.HP_COULOMB] = p.coulomb_force
-        row[k.HP_COULOMB_P] = p.coulomb_pressure_coeff
-        row[k.HP_BREAKAWAY] = p.breakaway_ratio
-        row[k.HP_STRIBECK_V] = p.stribeck_velocity
-        hs[j] = (a.pressure_a, a.pressure_b, a.spool, a.torque, a.rod_velocity)
-    return hp, hs
+    """Stacked parameters (n, ``kernels.HP_N``) and state (n, ``kernels.HS_N``) of actuators for the tick kernel."""
+    return np.stack([a.row for a in actuators]), np.stack([a.state for a in actuators])
 
 
 def unpack_actuators(hs: np.ndarray, actuators: Sequence[HydraulicActuator]) -> None:
-    """Copy packed state ``hs`` (n, ``kernels.HS_N``) back into the actuator objects."""
-    for a, (pa, pb, spool, torque, rod_v) in zip(actuators, hs.tolist(), strict=True):
-        a.pressure_a = pa
-        a.pressure_b = pb
-        a.spool = spool
-        a.torque = torque
-        a.rod_velocity = rod_v
+    """Copy stacked state ``hs`` (n, ``kernels.HS_N``) back into the actuator objects."""
+    for a, row in zip(actuators, hs, strict=True):
+        a.state[:] = row

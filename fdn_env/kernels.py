@@ -1,16 +1,19 @@
-"""Compiled (numba) kernels of the simulator's per-physics-step work: hydraulics, grinding, decimation, one tick.
+"""Compiled (numba) kernels of the simulator's per-physics-step work: hydraulics, grinding, sensors, one tick.
 
-The Python classes (:class:`fdn_env.hydraulics.HydraulicActuator`, :class:`fdn_env.grinding.GrindingModel`,
-:class:`fdn_env.sensors.Decimator`) keep the public state; these kernels run the same arithmetic on packed float64
-arrays so that one 10 ms control tick (10 physics steps including ``mj_step``) is a single compiled call.
+This is the one implementation of the simulator's physics (the Python classes in ``hydraulics.py``,
+``grinding.py`` and ``sensors.py`` hold parameters and state and call these kernels); one 10 ms control tick
+(``n_sub`` physics steps including ``mj_step``) is a single compiled call.
 
 Packed layouts (all float64):
 
 * hydraulics ``hp`` (3, ``HP_N``) parameters and ``hs`` (3, ``HS_N``) state of J2–J4, columns ``HP_*`` / ``HS_*``;
-* grinding ``gp`` (``GP_N``,) parameters, ``gs`` (``GS_N``,) state, ``teeth`` (``T_N``, n_teeth) per-tooth data,
-  ``height`` / ``strength`` (n_x,) columns, ``rbuf`` (n,) pre-drawn ``random.Random.random()`` values consumed in
-  the exact order of the reference implementation (so the draws are bitwise those of ``random.Random``);
-* simulator ``ss`` (``SS_N``,) scalars (time, supply), ``ids`` (int64) MuJoCo indices, ``out`` (``OUT_N``,).
+* grinding ``gp`` (``GP_N``,) parameters, ``gs`` (``GS_N``,) state, ``teeth`` (``T_N``, n_teeth) per-pick data,
+  ``height`` / ``strength`` (n_strips, n_x) surface heights and strength factors of the drum's kerf strips;
+* simulator ``ss`` (``SS_N``,) scalars (time, supply), ``ids`` (int64) MuJoCo indices, ``out`` (``OUT_N``,),
+  the decimation filter ``sos`` (n_sec, 6) with state ``zf`` (18, n_sec, 2) and the Δp transducer state ``xdp`` (3,).
+
+Random events (per-pass force gains, drum-speed fluctuation) use counter-based draws (:func:`event_uniform`):
+an event's random number is a hash of (seed, stream, event index), so it does not depend on the physics step.
 
 ``mj_step`` is called from compiled code through its C entry point (:func:`mj_step_address`), with the raw
 ``mjModel*`` / ``mjData*`` addresses of the Python objects; :func:`substep_pre` / :func:`substep_post` are the
@@ -31,14 +34,12 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 __all__ = ["mj_step_address", "hydraulic_step", "seal_friction", "grinding_step", "surface_clearance", "tick",
-           "substep_pre", "substep_post", "finish_tick"]
+           "substep_pre", "substep_post", "finish_tick", "event_uniform", "event_normal", "sensor_readings"]
 
 TWO_PI = 2.0 * math.pi
 HALF_PI = 0.5 * math.pi
 P_TANK = 0.3e6
 P_MIN = 0.05e6
-NV_MAGICCONST = 4 * math.exp(-0.5) / math.sqrt(2.0)
-SQRT3 = math.sqrt(3.0)
 
 # hydraulics parameter columns
 (HP_ROTARY, HP_SIGN, HP_AREA_A, HP_AREA_B, HP_KV, HP_DP_LIN, HP_SQRT_LIN, HP_BETA, HP_LEAK, HP_TAU, HP_DB,
@@ -46,29 +47,33 @@ SQRT3 = math.sqrt(3.0)
  HP_COULOMB_P, HP_BREAKAWAY, HP_STRIBECK_V) = range(24)
 HP_N = 24
 # hydraulics state columns
-HS_PA, HS_PB, HS_SPOOL, HS_TORQUE, HS_ROD_V = range(5)
-HS_N = 5
+HS_PA, HS_PB, HS_SPOOL, HS_TORQUE, HS_ROD_V, HS_QA, HS_QB = range(7)  # QA/QB: valve flow into each chamber, m³/s
+HS_N = 7
 # grinding parameters
-(GP_X0, GP_DX, GP_NX, GP_OMEGA, GP_WIDTH, GP_KC, GP_MC, GP_KTE, GP_KR, GP_KA, GP_FCAP, GP_ENG_TAU, GP_CHIP_RATE,
- GP_CHIP_DUR_LO, GP_CHIP_DUR_HI, GP_CHIP_AMP_LO, GP_CHIP_AMP_HI, GP_GAIN_MU, GP_GAIN_SIGMA, GP_FILTER_HZ,
- GP_RADIUS, GP_PROTRUSION, GP_STIFFNESS, GP_N_TEETH, GP_R_MAX, GP_LENGTH, GP_TOP, GP_SPEED_COV, GP_SPEED_TAU,
- GP_SLIP, GP_TORQUE_REF, GP_MISS_PROB, GP_MISS_GAIN, GP_LACING, GP_FRAG_MU, GP_FRAG_SIGMA) = range(36)
-GP_N = 36
+(GP_X0, GP_DX, GP_NX, GP_OMEGA, GP_WIDTH, GP_KC, GP_MC, GP_KTE, GP_KR, GP_KA, GP_H_EDGE, GP_PD, GP_N_STRIPS,
+ GP_RADIUS, GP_PROTRUSION, GP_STIFFNESS, GP_BODY_DAMPING, GP_N_TEETH, GP_R_MAX, GP_LENGTH, GP_TOP, GP_SPEED_COV,
+ GP_SPEED_TAU, GP_SLIP, GP_TORQUE_REF, GP_GAIN_MU, GP_GAIN_SIGMA, GP_SEED, GP_SPEED_GRID, GP_FLANK, GP_CLEARANCE
+ ) = range(31)
+GP_N = 31
 # grinding state
 GS_ANGLE, GS_REMOVED, GS_POSE_SET, GS_POSE_X, GS_POSE_Z = range(5)
-GS_LP1 = 5
-GS_LP2 = 11
-GS_WRENCH = 17
-GS_RCURSOR = 23
-GS_SPEED = 24  # Ornstein-Uhlenbeck relative drum-speed fluctuation, -
-GS_SPEED_RATIO = 25  # last drum speed / nominal, -
-GS_N = 26
+GS_WRENCH = 5  # (6,) last step-averaged wrench on the drum: force [N], moment about the drum centre [Nm], base
+GS_T = 11  # time since reset, s
+GS_SPEED_K = 12  # index of the speed-fluctuation grid interval the time lies in
+GS_SPEED_W0 = 13  # OU drum-speed fluctuation at grid node k and k + 1, -
+GS_SPEED_W1 = 14
+GS_SPEED_RATIO = 15  # last drum speed / nominal, -
+GS_VX = 16  # drum-centre velocity (finite difference of the last two steps), m/s
+GS_VZ = 17
+GS_ENGAGED = 18  # picks cutting in the last step
+GS_APP_XX, GS_APP_XZ, GS_APP_ZZ = 19, 20, 21  # drum-centre apparent inverse mass (x–z), 1/kg
+GS_N = 22
 # per-tooth rows
-T_OFFSET, T_RADIUS, T_Y, T_LEAN, T_GAIN, T_CHIP_SMOOTH, T_CHIP_STEPS, T_CHIP_FACTOR, T_ENGAGED = range(9)
+(T_OFFSET, T_RADIUS, T_Y, T_STRIP, T_LEAN, T_GAIN, T_PASS, T_LAST_I, T_LAST_PRE) = range(9)
 T_N = 9
 # simulator scalars
-SS_T_PHYS, SS_PS, SS_RIPPLE, SS_RIPPLE_HZ, SS_H, SS_HOLD_DISP, SS_MAX_QVEL = range(7)
-SS_N = 7
+SS_T_PHYS, SS_PS, SS_RIPPLE, SS_RIPPLE_HZ, SS_H, SS_HOLD_DISP, SS_MAX_QVEL, SS_DP_ALPHA = range(8)
+SS_N = 8
 # simulator indices
 ID_GRINDER, ID_DRUM_SITE, ID_FT_SITE = range(3)
 # tick outputs: filtered (18), true wrench base (6), dp true (6), contact, depth, diverged
@@ -80,7 +85,8 @@ OUT_DEPTH = 31
 OUT_DIVERGED = 32
 OUT_N = 33
 
-_BODY_ANGLES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25)
+_N_BODY = 11  # drum-body contact samples over the lower arc |a| <= 1.25 rad
+_N_ACC = 11  # per-sample accumulator: wrench (6), contact damping matrix (3), damping offset (2)
 
 
 def mj_step_address() -> int:
@@ -143,7 +149,12 @@ def _moment_arm(p, q):
 
 @njit(cache=True)
 def hydraulic_step(p, s, command, q, qdot, p_supply, h):
-    """One step of :meth:`HydraulicActuator.step` on a packed row ``p`` (HP_N,) / state ``s`` (HS_N,); τ [Nm]."""
+    """Advance one valve + actuator by ``h`` [s]: packed parameters ``p`` (HP_N,), state ``s`` (HS_N,), valve
+    ``command`` in [-1, 1], joint state ``q`` [rad], ``qdot`` [rad/s], supply pressure [Pa]; returns τ [Nm].
+
+    Spool lag (implicit Euler), dead band, turbulent orifice flow with a laminar patch, chamber continuity with a
+    linearised implicit step on the orifice/leakage conductance (stable for any opening), relief and cavitation
+    clamps, force ``A_A p_A - A_B p_B`` times the linkage moment arm (rotary: ``D (p_A - p_B)``)."""
     spool = s[HS_SPOOL] + (command - s[HS_SPOOL]) * (h / (p[HP_TAU] + h))
     s[HS_SPOOL] = spool
     xv = spool
@@ -190,8 +201,13 @@ def hydraulic_step(p, s, command, q, qdot, p_supply, h):
     leak = lk * (pa - pb)
     ca = p[HP_BETA] / va
     cb = p[HP_BETA] / vb
-    pa += h * ca * (qa - area_a * v - leak) / (1.0 + h * ca * (ga + lk))
-    pb += h * cb * (qb + area_b * v + leak) / (1.0 + h * cb * (gb + lk))
+    dpa = h * ca * (qa - area_a * v - leak) / (1.0 + h * ca * (ga + lk))
+    dpb = h * cb * (qb + area_b * v + leak) / (1.0 + h * cb * (gb + lk))
+    # the valve flows the implicit step used (orifice flow linearised at the end-of-step pressures)
+    s[HS_QA] = qa - ga * dpa
+    s[HS_QB] = qb - gb * dpb
+    pa += dpa
+    pb += dpb
     relief = p[HP_RELIEF]
     pa = P_MIN if pa < P_MIN else (relief if pa > relief else pa)
     pb = P_MIN if pb < P_MIN else (relief if pb > relief else pb)
@@ -219,58 +235,147 @@ def seal_friction(p, s, q, qdot):
     return abs(r) * level
 
 
+# ---------------------------------------------------------------------------------------------- random events
+@njit(cache=True)
+def _mix64(x):
+    """SplitMix64 finaliser (a bijective avalanche hash of a uint64)."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True)
+def event_uniform(seed, stream, index):
+    """Uniform in (0, 1) for event ``index`` (int >= -2**40) of ``stream`` (int >= 0) under ``seed`` (int >= 0).
+
+    Counter-based (a hash of the three integers): an event's draw does not depend on when, or in which order with
+    other events, it is evaluated — so the physics step size does not change which random number an event gets.
+    """
+    x = _mix64(np.uint64(seed) + np.uint64(0x9E3779B97F4A7C15))
+    x = _mix64(x ^ (np.uint64(stream) * np.uint64(0xD1B54A32D192ED03)))
+    x = _mix64(x ^ np.uint64(index + 2**40))
+    return ((x >> np.uint64(11)) + np.uint64(1)) * (1.0 / 9007199254740994.0)
+
+
+@njit(cache=True)
+def event_normal(seed, stream, index):
+    """Standard normal for event ``index`` of ``stream`` (Box–Muller on two counter-based uniforms)."""
+    u1 = event_uniform(seed, stream, 2 * index)
+    u2 = event_uniform(seed, stream, 2 * index + 1)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(TWO_PI * u2)
+
+
 # ---------------------------------------------------------------------------------------------- grinding
 @njit(cache=True)
-def _rand(gs, rbuf):
-    i = int(gs[GS_RCURSOR])
-    if i >= rbuf.shape[0]:
-        raise RuntimeError("fdn_env.kernels: the pre-drawn random buffer of the grinding model ran out")
-    gs[GS_RCURSOR] = i + 1
-    return rbuf[i]
+def _pass_gain(gp, k, m):
+    """Log-normal (mean 1) force gain of pass ``m`` of pick ``k`` (material heterogeneity between passes)."""
+    z = event_normal(int(gp[GP_SEED]), 1 + k, m)
+    return math.exp(gp[GP_GAIN_MU] + gp[GP_GAIN_SIGMA] * z)
 
 
 @njit(cache=True)
-def _lognormvariate(gs, rbuf, mu, sigma):
-    """``random.Random.lognormvariate`` (Kinderman-Monahan normal) on the pre-drawn stream."""
-    while True:
-        u1 = _rand(gs, rbuf)
-        u2 = 1.0 - _rand(gs, rbuf)
-        z = NV_MAGICCONST * (u1 - 0.5) / u2
-        zz = z * z / 4.0
-        if zz <= -math.log(u2):
-            break
-    return math.exp(mu + z * sigma)
+def _speed_fluctuation(gp, gs, t):
+    """Relative drum-speed fluctuation at time ``t`` [s]: an Ornstein-Uhlenbeck process sampled exactly on a fixed
+    time grid (``GP_SPEED_GRID`` s) from counter-based normals, linearly interpolated (independent of the step)."""
+    dg = gp[GP_SPEED_GRID]
+    phi = math.exp(-dg / gp[GP_SPEED_TAU])
+    innov = gp[GP_SPEED_COV] * math.sqrt(1.0 - phi * phi)
+    seed = int(gp[GP_SEED])
+    k = int(gs[GS_SPEED_K])
+    while t >= (k + 1) * dg:
+        k += 1
+        gs[GS_SPEED_W0] = gs[GS_SPEED_W1]
+        gs[GS_SPEED_W1] = phi * gs[GS_SPEED_W1] + innov * event_normal(seed, 0, k + 1)
+    gs[GS_SPEED_K] = k
+    frac = (t - k * dg) / dg
+    return gs[GS_SPEED_W0] + frac * (gs[GS_SPEED_W1] - gs[GS_SPEED_W0])
 
 
 @njit(cache=True)
-def _strength_at(gp, strength, x):
-    i = int((x - gp[GP_X0]) / gp[GP_DX])
-    if 0 <= i < strength.shape[0]:
-        return strength[i]
-    return 0.0
+def _pick_sample(gp, teeth, height, strength, k, a, cx, cz, vx, vz, vc, gain, node, pre, acc, w):
+    """Add ``w`` × the instantaneous cutting wrench of pick ``k`` at drum angle ``a`` to ``acc[0:6]`` and ``w`` × its
+    contact-damping matrix (``acc[6:9]`` = D_xx, D_xz, D_zz, N·s/m) and offset (``acc[9:11]``, N) in the x–z plane
+    to the rest of ``acc`` (11,); True if it cuts.
+
+    The uncut chip is measured against the surface the previous passes left (piecewise linear between columns; the
+    column this pick cut last in the current pass enters with its pre-cut height ``pre`` when ``node`` is that
+    column, -1 for none), normal to the cutting path: ``h = (H(x) - z_tip) cos a``."""
+    r = teeth[T_RADIUS, k]
+    j = int(teeth[T_STRIP, k])
+    sa = math.sin(a)
+    ca = math.cos(a)
+    x = cx - r * sa
+    z = cz - r * ca
+    f = (x - gp[GP_X0]) / gp[GP_DX]
+    i = int(math.floor(f))
+    nx = height.shape[1]
+    if i < 0 or i + 1 >= nx:
+        return False
+    t = f - i
+    h_ahead = height[j, i]
+    h_behind = pre if node == i + 1 else height[j, i + 1]
+    hv = h_ahead + t * (h_behind - h_ahead) - z
+    if hv <= 0.0:
+        return False
+    hu = hv * ca
+    if hu <= 0.0:
+        return False
+    s = strength[j, i] + t * (strength[j, i + 1] - strength[j, i])
+    he = gp[GP_H_EDGE]
+    wk = gp[GP_WIDTH] / gp[GP_N_STRIPS]
+    size = (hu if hu > he else he) * 1.0e3  # Kienzle size effect, h0 = 1 mm, constant below the edge radius
+    ft = s * gain * wk * (gp[GP_KC] * hu * size ** (-gp[GP_MC]) + gp[GP_KTE] * (hu / he if hu < he else 1.0))
+    # thrust; the process damping (flank ploughing of the wavy surface, linear in the path slope v_n / v_c) and the
+    # flank interference beyond the clearance angle are collected as a damping matrix D and offset b (x–z), which
+    # grinding_step applies implicitly: F = -D v + b along the pick's inward normal
+    fr = gp[GP_KR] * ft
+    nx_ = -sa  # outward normal of the pick path (into the material)
+    nz_ = -ca
+    c = s * wk * gp[GP_PD] / vc
+    vn = vx * nx_ + vz * nz_
+    if vn > gp[GP_CLEARANCE] * vc:
+        cf = s * wk * gp[GP_FLANK] / vc
+        c += cf
+        acc[9] += w * cf * gp[GP_CLEARANCE] * vc * nx_
+        acc[10] += w * cf * gp[GP_CLEARANCE] * vc * nz_
+    acc[6] += w * c * nx_ * nx_
+    acc[7] += w * c * nx_ * nz_
+    acc[8] += w * c * nz_ * nz_
+    fx = ft * ca + fr * sa
+    fz = -ft * sa + fr * ca
+    fy = gp[GP_KA] * ft * teeth[T_LEAN, k]
+    rx = -r * sa
+    rz = -r * ca
+    ry = teeth[T_Y, k]
+    acc[0] += w * fx
+    acc[1] += w * fy
+    acc[2] += w * fz
+    acc[3] += w * (ry * fz - rz * fy)
+    acc[4] += w * (rz * fx - rx * fz)
+    acc[5] += w * (rx * fy - ry * fx)
+    return True
 
 
 @njit(cache=True)
-def grinding_step(gp, gs, teeth, height, strength, rbuf, cx, cz, h):
-    """One step of :meth:`GrindingModel.step` (drum centre (cx, cz) [m], step h [s]); the wrench is in
-    ``gs[GS_WRENCH:GS_WRENCH + 6]`` (force [N], moment about the drum centre [Nm], base frame)."""
-    body_cx = cx
-    body_cz = cz
+def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
+    """Advance the drum by ``h`` [s] at centre (cx, cz) [m]: cut the height map, set the step-averaged wrench.
+
+    ``height`` / ``strength`` are (n_strips, n_x). The wrench (force [N], moment about the drum centre [Nm], base
+    frame) goes to ``gs[GS_WRENCH:GS_WRENCH + 6]``. Nothing is counted in steps: each pick's force is a function of
+    its angle, its tip path and the surface, integrated exactly over the arc it sweeps in the step (trapezoid with a
+    node at every column it crosses), so halving ``h`` only refines the time quadrature."""
     if gs[GS_POSE_SET] == 0.0:
         gs[GS_POSE_SET] = 1.0
         gs[GS_POSE_X] = cx
         gs[GS_POSE_Z] = cz
-    else:
-        beta = h / (h + gp[GP_ENG_TAU])
-        gs[GS_POSE_X] += beta * (cx - gs[GS_POSE_X])
-        gs[GS_POSE_Z] += beta * (cz - gs[GS_POSE_Z])
-    cx = gs[GS_POSE_X]
-    cz = gs[GS_POSE_Z]
-    dx = gp[GP_DX]
-    x0 = gp[GP_X0]
-    nx = height.shape[0]
-    # hydraulic drum motor: load-dependent slip (speed droop with the last drum torque) + OU speed fluctuation
-    w = gs[GS_SPEED]
+    vx = (cx - gs[GS_POSE_X]) / h
+    vz = (cz - gs[GS_POSE_Z]) / h
+    gs[GS_POSE_X] = cx
+    gs[GS_POSE_Z] = cz
+    gs[GS_VX] = vx
+    gs[GS_VZ] = vz
+    # hydraulic drum motor: load-dependent slip (droop with the last drum torque) + flow fluctuation (OU)
+    w = _speed_fluctuation(gp, gs, gs[GS_T])
     load = abs(gs[GS_WRENCH + 4]) / gp[GP_TORQUE_REF]
     if load > 2.0:
         load = 2.0
@@ -278,149 +383,138 @@ def grinding_step(gp, gs, teeth, height, strength, rbuf, cx, cz, h):
     if ratio < 0.2:
         ratio = 0.2
     gs[GS_SPEED_RATIO] = ratio
-    da = gp[GP_OMEGA] * h * ratio
-    tau = gp[GP_SPEED_TAU]
-    xi = SQRT3 * (2.0 * _rand(gs, rbuf) - 1.0)  # unit-variance uniform innovation
-    gs[GS_SPEED] = w - w * h / tau + gp[GP_SPEED_COV] * math.sqrt(2.0 * h / tau) * xi
-    a_prev_base = gs[GS_ANGLE]
-    angle = a_prev_base + da
-    if angle > math.pi:
-        angle -= TWO_PI
-    gs[GS_ANGLE] = angle
-    b = gp[GP_WIDTH]
-    kc = gp[GP_KC]
-    mc = gp[GP_MC]
-    kte = gp[GP_KTE]
-    kr = gp[GP_KR]
-    ka = gp[GP_KA]
-    fcap = gp[GP_FCAP]
-    lace = gp[GP_N_TEETH] / gp[GP_LACING]  # λ = n / lacing: per-pick chip / slot-mean chip (kerf b / λ)
-    fx = fy = fz = mx = my = mz = 0.0
-    inv_dx = 1.0 / dx
+    omega = gp[GP_OMEGA] * ratio
+    da = omega * h
+    phi0 = gs[GS_ANGLE]
+    gs[GS_ANGLE] = phi0 + da
+    gs[GS_T] += h
+    x0 = gp[GP_X0]
+    dx = gp[GP_DX]
+    nx = height.shape[1]
+    x_end = x0 + (nx - 1) * dx
+    wk = gp[GP_WIDTH] / gp[GP_N_STRIPS]
+    total = np.zeros(_N_ACC)
+    f_prev = np.zeros(_N_ACC)
+    f_new = np.zeros(_N_ACC)
+    engaged = 0
     for k in range(teeth.shape[1]):
-        a0 = a_prev_base + teeth[T_OFFSET, k]
-        a0 = (a0 + math.pi) % TWO_PI - math.pi
-        a1 = a0 + da
-        if a1 <= -HALF_PI or a0 >= HALF_PI:
-            continue
-        if a0 < -HALF_PI:  # the tooth enters the lower half: a new pass
-            g_pass = _lognormvariate(gs, rbuf, gp[GP_GAIN_MU], gp[GP_GAIN_SIGMA])
-            if _rand(gs, rbuf) < gp[GP_MISS_PROB]:  # missed engagement: the pick slides over crushed material
-                g_pass *= gp[GP_MISS_GAIN]
-            teeth[T_GAIN, k] = g_pass
-            teeth[T_CHIP_STEPS, k] = 0.0  # a fresh chip at the start of the pass
+        u0 = phi0 + teeth[T_OFFSET, k] + HALF_PI
+        m0 = math.floor(u0 / TWO_PI)
+        m1 = math.floor((u0 + da) / TWO_PI)
+        a1 = u0 + da - TWO_PI * m1 - HALF_PI
+        if m1 != m0:  # the pick entered the lower half in this step: a new pass
             a0 = -HALF_PI
+            teeth[T_LAST_I, k] = -1.0
+        else:
+            a0 = u0 - TWO_PI * m0 - HALF_PI
+            if a0 >= HALF_PI:
+                continue  # upper half: not cutting
         if a1 > HALF_PI:
             a1 = HALF_PI
-        rk = teeth[T_RADIUS, k]
-        x_hi = cx - rk * math.sin(a0)
-        x_lo = cx - rk * math.sin(a1)
-        i_lo = int(math.ceil((x_lo - x0) * inv_dx))
-        i_hi = int(math.floor((x_hi - x0) * inv_dx))
-        if i_lo < 0:
-            i_lo = 0
-        if i_hi > nx - 1:
-            i_hi = nx - 1
-        area = 0.0
-        wsum = 0.0
-        r2 = rk * rk
-        for i in range(i_lo, i_hi + 1):
-            d = x0 + i * dx - cx
-            zt = cz - math.sqrt(r2 - d * d) if d * d < r2 else cz
-            hh = height[i] - zt
-            if hh > 0.0:
-                height[i] = zt
-                area += hh
-                wsum += hh * strength[i]
-        if area > 0.0:
-            teeth[T_ENGAGED, k] = 6.0
-            s_eff = wsum / area
-            area *= dx
-            arc = rk * (a1 - a0)
-            chip = area / arc
-            cs = teeth[T_CHIP_SMOOTH, k]
-            cs += 0.3 * (chip - cs)
-            teeth[T_CHIP_SMOOTH, k] = cs
-            gs[GS_REMOVED] += area * b
-            if teeth[T_CHIP_STEPS, k] <= 0.0:  # the previous chip fragment broke off: a new one starts
-                lo = gp[GP_CHIP_DUR_LO]
-                hi = gp[GP_CHIP_DUR_HI]
-                dur = lo + (hi - lo) * _rand(gs, rbuf)
-                teeth[T_CHIP_STEPS, k] = max(1, int(dur / h))
-                frag = _lognormvariate(gs, rbuf, gp[GP_FRAG_MU], gp[GP_FRAG_SIGMA])
-                if _rand(gs, rbuf) < gp[GP_CHIP_RATE]:  # brittle breakout of a large chunk
-                    alo = gp[GP_CHIP_AMP_LO]
-                    ahi = gp[GP_CHIP_AMP_HI]
-                    frag *= alo + (ahi - alo) * _rand(gs, rbuf)
-                teeth[T_CHIP_FACTOR, k] = frag
-            ce = cs if cs > 2e-6 else 2e-6
-            ft = s_eff * b * (kc * chip * (ce * lace * 1e3) ** (-mc) + kte / lace)
-        elif teeth[T_ENGAGED, k] > 0.0:
-            teeth[T_ENGAGED, k] -= 1.0
-            s_eff = _strength_at(gp, strength, cx)
-            ft = s_eff * b * kte / lace
-        else:
-            continue
-        if teeth[T_CHIP_STEPS, k] > 0.0:
-            teeth[T_CHIP_STEPS, k] -= 1.0
-            ft *= teeth[T_CHIP_FACTOR, k]
-        ft *= teeth[T_GAIN, k]
-        cap = fcap * s_eff if s_eff > 0.0 else fcap
-        ft = cap * math.tanh(ft / cap)
-        am = 0.5 * (a0 + a1)
-        ca = math.cos(am)
-        sa = math.sin(am)
-        fr = kr * ft
-        fxk = ft * ca + fr * sa
-        fzk = -ft * sa + fr * ca
-        fyk = ka * ft * teeth[T_LEAN, k]
-        rx = -rk * sa
-        rz = -rk * ca
-        ry = teeth[T_Y, k]
-        fx += fxk
-        fy += fyk
-        fz += fzk
-        mx += ry * fzk - rz * fyk
-        my += rz * fxk - rx * fzk
-        mz += rx * fyk - ry * fxk
-    # elastic contact of the drum body with uncut material
+        if teeth[T_PASS, k] != m1:
+            teeth[T_PASS, k] = m1
+            teeth[T_GAIN, k] = _pass_gain(gp, k, m1)
+        r = teeth[T_RADIUS, k]
+        xa = cx - r * math.sin(a0)  # the tip moves -x on the lower half: from xa down to xb
+        xb = cx - r * math.sin(a1)
+        if xa < x0 or xb > x_end:
+            continue  # the swept arc is off the block
+        j = int(teeth[T_STRIP, k])
+        gain = teeth[T_GAIN, k]
+        vc = r * omega
+        node = int(teeth[T_LAST_I, k])
+        pre = teeth[T_LAST_PRE, k]
+        for c in range(_N_ACC):
+            f_prev[c] = 0.0
+        hit = _pick_sample(gp, teeth, height, strength, k, a0, cx, cz, vx, vz, vc, gain, node, pre, f_prev, 1.0)
+        a_prev = a0
+        i_hi = min(int(math.floor((xa - x0) / dx)), nx - 1)
+        i_lo = max(int(math.floor((xb - x0) / dx)) + 1, 0)
+        for i in range(i_hi, i_lo - 1, -1):  # columns crossed in the step, in the order the tip crosses them
+            si = (cx - (x0 + i * dx)) / r
+            if si <= -1.0 or si >= 1.0:
+                continue
+            ai = math.asin(si)
+            if ai <= a0 or ai > a1:
+                continue
+            for c in range(_N_ACC):
+                f_new[c] = 0.0
+            # the sample at the column, on the surface before this pick cuts it
+            hit |= _pick_sample(gp, teeth, height, strength, k, ai, cx, cz, vx, vz, vc, gain, -1, 0.0, f_new, 1.0)
+            for c in range(_N_ACC):
+                total[c] += 0.5 * (f_prev[c] + f_new[c]) * (ai - a_prev)
+                f_prev[c] = f_new[c]
+            hi = height[j, i]
+            zi = cz - r * math.cos(ai)
+            if hi > zi:  # cut the column down to the tip path
+                gs[GS_REMOVED] += (hi - zi) * dx * wk
+                height[j, i] = zi
+            node = i
+            pre = hi
+            a_prev = ai
+        teeth[T_LAST_I, k] = node
+        teeth[T_LAST_PRE, k] = pre
+        for c in range(_N_ACC):
+            f_new[c] = 0.0
+        hit |= _pick_sample(gp, teeth, height, strength, k, a1, cx, cz, vx, vz, vc, gain, node, pre, f_new, 1.0)
+        for c in range(_N_ACC):
+            total[c] += 0.5 * (f_prev[c] + f_new[c]) * (a1 - a_prev)
+        if hit:
+            engaged += 1
+    for c in range(_N_ACC):
+        total[c] /= da  # time average over the step: (1/h) ∫ F dt = (1/Δφ) ∫ F dφ
+    # the drum body (radius R - protrusion) against uncut material: elastic + damped, radial (a safety stop: the
+    # picks normally remove the material before the body reaches it)
     rb = gp[GP_RADIUS] - gp[GP_PROTRUSION]
-    kb = gp[GP_STIFFNESS] * b * rb * 0.25
-    fex = fez = 0.0
-    for a in _BODY_ANGLES:
-        x = body_cx - rb * math.sin(a)
-        i = int((x - x0) / dx)
-        if 0 <= i < nx:
-            pen = height[i] - (body_cz - rb * math.cos(a))
-            if pen > 0.0:
-                f = kb * pen * strength[i]
-                fex += f * math.sin(a)
-                fez += f * math.cos(a)
-    fx += fex
-    fz += fez
-    alpha = h / (h + 1.0 / (TWO_PI * gp[GP_FILTER_HZ] * 1.554))
-    _lowpass(gs, 0, fx, alpha)
-    _lowpass(gs, 1, fy, alpha)
-    _lowpass(gs, 2, fz, alpha)
-    _lowpass(gs, 3, mx, alpha)
-    _lowpass(gs, 4, my, alpha)
-    _lowpass(gs, 5, mz, alpha)
-
-
-@njit(cache=True)
-def _lowpass(gs, j, raw, alpha):
-    gs[GS_LP1 + j] += alpha * (raw - gs[GS_LP1 + j])
-    gs[GS_LP2 + j] += alpha * (gs[GS_LP1 + j] - gs[GS_LP2 + j])
-    gs[GS_WRENCH + j] = gs[GS_LP2 + j]
+    seg = rb * (2.5 / (_N_BODY - 1))  # arc length per body sample, m
+    kb = gp[GP_STIFFNESS] * wk * seg
+    cb = gp[GP_BODY_DAMPING] * wk * seg
+    for j in range(height.shape[0]):
+        for q in range(_N_BODY):
+            a = -1.25 + 2.5 * q / (_N_BODY - 1)
+            sa = math.sin(a)
+            ca = math.cos(a)
+            x = cx - rb * sa
+            i = int((x - x0) / dx)
+            if 0 <= i < nx:
+                pen = height[j, i] - (cz - rb * ca)
+                if pen > 0.0:
+                    f = strength[j, i] * kb * pen  # elastic, explicit (kb is far below the explicit limit)
+                    total[0] += f * sa
+                    total[2] += f * ca
+                    cbs = strength[j, i] * cb  # damping, one-sided (only while penetrating), implicit
+                    total[6] += cbs * sa * sa
+                    total[7] += cbs * sa * ca
+                    total[8] += cbs * ca * ca
+    # contact damping, linearised implicit Euler with the drum's apparent inverse mass A (x–z, 2×2, from the
+    # simulator each tick): v⁺ = v + h A (b − D v⁺)  →  F = b − D v⁺ = b − D (I + h A D)⁻¹ (v + h A b).
+    # Stable for any damping (a rigid limit: F → −v / (h A)), equal to the explicit force for small h A D.
+    d00, d01, d11 = total[6], total[7], total[8]
+    b0, b1 = total[9], total[10]
+    a00, a01, a11 = gs[GS_APP_XX], gs[GS_APP_XZ], gs[GS_APP_ZZ]
+    m00 = 1.0 + h * (a00 * d00 + a01 * d01)
+    m01 = h * (a00 * d01 + a01 * d11)
+    m10 = h * (a01 * d00 + a11 * d01)
+    m11 = 1.0 + h * (a01 * d01 + a11 * d11)
+    r0 = vx + h * (a00 * b0 + a01 * b1)
+    r1 = vz + h * (a01 * b0 + a11 * b1)
+    det = m00 * m11 - m01 * m10
+    vx_new = (m11 * r0 - m01 * r1) / det
+    vz_new = (m00 * r1 - m10 * r0) / det
+    total[0] += b0 - (d00 * vx_new + d01 * vz_new)
+    total[2] += b1 - (d01 * vx_new + d11 * vz_new)
+    for c in range(6):
+        gs[GS_WRENCH + c] = total[c]
+    gs[GS_ENGAGED] = engaged
 
 
 @njit(cache=True)
 def surface_clearance(gp, height, cx, cz):
-    """:meth:`GrindingModel.surface_clearance`: smallest vertical gap [m] drum circle – material (inf off block)."""
+    """Smallest vertical gap [m] between the drum circle (largest pick radius) and the material (inf off block)."""
     r = gp[GP_R_MAX]
     x0 = gp[GP_X0]
     dx = gp[GP_DX]
-    nx = height.shape[0]
+    nx = height.shape[1]
     i0 = max(int(math.ceil((cx - r - x0) / dx)), 0)
     i1 = min(int(math.floor((cx + r - x0) / dx)), nx - 1)
     if i1 < i0:
@@ -429,16 +523,16 @@ def surface_clearance(gp, height, cx, cz):
     for i in range(i0, i1 + 1):
         x = x0 + dx * i - cx
         zc = cz - math.sqrt(max(r * r - x * x, 0.0))
-        g = zc - height[i]
-        if g < best:
-            best = g
+        for j in range(height.shape[0]):
+            g = zc - height[j, i]
+            if g < best:
+                best = g
     return best
 
 
 # ---------------------------------------------------------------------------------------------- simulator tick
 @njit(cache=True)
-def substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, rbuf, qpos, qvel, qfrc, xfrc,
-                site_xpos, xipos):
+def substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, qpos, qvel, qfrc, xfrc, site_xpos, xipos):
     """Physics step ``k`` of a tick before ``mj_step``: hydraulic torques → ``qfrc``, cutting wrench → ``xfrc``."""
     h = ss[SS_H]
     ps = ss[SS_PS]
@@ -455,7 +549,7 @@ def substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, rbuf, qp
     c0 = site_xpos[sid, 0]
     c1 = site_xpos[sid, 1]
     c2 = site_xpos[sid, 2]
-    grinding_step(gp, gs, teeth, height, strength, rbuf, c0, c2, h)
+    grinding_step(gp, gs, teeth, height, strength, c0, c2, h)
     fx = gs[GS_WRENCH]
     fy = gs[GS_WRENCH + 1]
     fz = gs[GS_WRENCH + 2]
@@ -474,33 +568,43 @@ def substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, rbuf, qp
 
 
 @njit(cache=True)
-def substep_post(k, n_sub, ss, hs, gs, sensordata, act_force, buf):
-    """Physics step ``k`` after ``mj_step``: advance time, write the 1 kHz row of the decimator history."""
-    ss[SS_T_PHYS] += ss[SS_H]
-    row = buf[n_sub + k]
-    for j in range(6):
-        row[j] = sensordata[j]
-    for j in range(3):
-        row[6 + j] = hs[j, HS_PA] - hs[j, HS_PB]
-        row[9 + j] = act_force[j]
-    for j in range(6):
-        row[12 + j] = gs[GS_WRENCH + j]
+def _sos_step(sos, z, c, x):
+    """One sample ``x`` through the second-order sections ``sos`` (n, 6) with state ``z[c]`` (n, 2) (DF-II T)."""
+    y = x
+    for s in range(sos.shape[0]):
+        b0 = sos[s, 0]
+        b1 = sos[s, 1]
+        b2 = sos[s, 2]
+        a1 = sos[s, 4]
+        a2 = sos[s, 5]
+        out = b0 * y + z[c, s, 0]
+        z[c, s, 0] = b1 * y - a1 * out + z[c, s, 1]
+        z[c, s, 1] = b2 * y - a2 * out
+        y = out
+    return y
 
 
 @njit(cache=True)
-def finish_tick(n_sub, ss, ids, hp, hs, gp, height, taps, buf, qpos, qvel, site_xpos, frictionloss, out):
-    """End of a tick: decimate (``taps @ buf``, shift), seal friction → ``frictionloss``, the SimStep truths and
-    the divergence flag → ``out`` (OUT_N,)."""
-    nt = buf.shape[0]
-    nc = buf.shape[1]
-    for c in range(nc):
-        acc = 0.0
-        for r in range(nt):
-            acc += taps[r] * buf[r, c]
-        out[OUT_Y + c] = acc
-    for r in range(n_sub):
-        for c in range(nc):
-            buf[r, c] = buf[n_sub + r, c]
+def substep_post(k, n_sub, ss, hs, gs, sensordata, act_force, sos, zf, xdp, out):
+    """Physics step ``k`` after ``mj_step``: advance time; the 1 kHz signals through the Δp transducers (first-order
+    lag, coefficient ``ss[SS_DP_ALPHA]``, state ``xdp`` (3,)) and the logger's anti-alias IIR (``sos``, state ``zf``
+    (n_ch, n_sec, 2)); the filtered values go to ``out[OUT_Y:OUT_Y + 18]`` (sampled at the end of the tick)."""
+    ss[SS_T_PHYS] += ss[SS_H]
+    for j in range(6):
+        out[OUT_Y + j] = _sos_step(sos, zf, j, sensordata[j])
+    alpha = ss[SS_DP_ALPHA]
+    for j in range(3):
+        xdp[j] += alpha * (hs[j, HS_PA] - hs[j, HS_PB] - xdp[j])
+        out[OUT_Y + 6 + j] = _sos_step(sos, zf, 6 + j, xdp[j])
+        out[OUT_Y + 9 + j] = _sos_step(sos, zf, 9 + j, act_force[j])
+    for j in range(6):
+        out[OUT_Y + 12 + j] = _sos_step(sos, zf, 12 + j, gs[GS_WRENCH + j])
+
+
+@njit(cache=True)
+def finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss, out):
+    """End of a tick: seal friction → ``frictionloss``, the SimStep truths and the divergence flag → ``out``."""
+    nc = 18
     for j in range(3):
         frictionloss[1 + j] = seal_friction(hp[j], hs[j], qpos[1 + j], qvel[1 + j])
     # true wrench at the sensor (reaction, base frame, about the sensor origin)
@@ -540,7 +644,7 @@ def finish_tick(n_sub, ss, ids, hp, hs, gp, height, taps, buf, qpos, qvel, site_
     for j in range(qvel.shape[0]):
         if not math.isfinite(qvel[j]):
             bad = True
-        else:
+        elif j < 6:  # arm joints (the tool mount's joints are bounded by their springs)
             vmax = max(vmax, abs(qvel[j]))
     if vmax > ss[SS_MAX_QVEL]:
         bad = True
@@ -554,16 +658,16 @@ def finish_tick(n_sub, ss, ids, hp, hs, gp, height, taps, buf, qpos, qvel, site_
 
 
 @njit(cache=True)
-def tick(fn, m_addr, d_addr, n_sub, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, rbuf, taps, buf,
+def tick(fn, m_addr, d_addr, n_sub, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, sos, zf, xdp,
          qpos, qvel, qfrc, xfrc, site_xpos, xipos, sensordata, act_force, frictionloss, out):
     """One control tick: ``n_sub`` × (:func:`substep_pre`, ``mj_step`` at address ``fn``, :func:`substep_post`),
     then :func:`finish_tick`."""
     for k in range(n_sub):
-        substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, rbuf, qpos, qvel, qfrc, xfrc,
-                    site_xpos, xipos)
+        substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, qpos, qvel, qfrc, xfrc, site_xpos,
+                    xipos)
         _call_mj_step(fn, m_addr, d_addr)
-        substep_post(k, n_sub, ss, hs, gs, sensordata, act_force, buf)
-    finish_tick(n_sub, ss, ids, hp, hs, gp, height, taps, buf, qpos, qvel, site_xpos, frictionloss, out)
+        substep_post(k, n_sub, ss, hs, gs, sensordata, act_force, sos, zf, xdp, out)
+    finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss, out)
 
 
 # ---------------------------------------------------------------------------------------------- valve mapping
@@ -572,7 +676,8 @@ def tick(fn, m_addr, d_addr, n_sub, u, ss, ids, hp, hs, gp, gs, teeth, height, s
 VM_QREF = 8
 VM_GAIN = 11
 VM_DB = 14
-VM_N = 17
+VM_BLEND = 17
+VM_N = 18
 
 
 @njit(cache=True, error_model="numpy")
@@ -630,11 +735,12 @@ def valve_mapping(vm, v0, v1, pitch_rate, ik_active, qpos, qvel, out):
         vm[VM_QREF + i] = qi + err
         gain = vm[VM_GAIN + i]
         u = qd_des[i] / gain + pg * err / gain + vg * (qd_des[i] - qvel[1 + i]) / gain
+        # dead-band inverse, blended in over a small command band (the rate a joint error of ``VM_BLEND`` rad asks
+        # for): a continuous inverse, so a joint at rest on its reference does not bang between ±dead band
         db = vm[VM_DB + i]
-        if abs(u) > 1e-4:
-            u = (1.0 if u > 0.0 else -1.0) * db + u * (1.0 - db)
-        else:
-            u = 0.0
+        band = pg * vm[VM_BLEND] / abs(gain)
+        w = min(abs(u) / band, 1.0) if band > 0.0 else 1.0
+        u = (1.0 if u > 0.0 else -1.0) * db * w + u * (1.0 - db)
         out[i] = min(max(u, -1.0), 1.0)
 
 
@@ -666,26 +772,17 @@ def _solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2):
 # ---------------------------------------------------------------------------------------------- sensors
 @njit(cache=True)
 def sensor_readings(qpos, enc_offset, enc_res, dp_true, dp_offset, dp_std, dp_lsb, ft_true, ft_bias, ft_drift,
-                    ft_fs, drift_std, noise_frac, z, q_out, dp_out, ft_out, line_c, line_x, ripple_pa, ripple_wt,
-                    ripple_phase):
-    """:class:`SensorSuite` encoders + pressures + force_torque of one tick from the standard normals ``z`` (18,):
-    Δp noise, F/T drift increments, F/T noise (in that order, as the Python methods draw them).
+                    ft_fs, drift_std, noise_frac, z, q_out, dp_out, ft_out):
+    """:class:`SensorSuite` encoders + pressures + force_torque of one tick from the standard normals ``z``
+    (n + 12,): Δp noise, F/T drift increments, F/T noise (in that order).
 
-    The Δp chain: hydraulic line (``line_c`` (n, 6) ZOH coefficients, state ``line_x`` (n, 2) updated in place),
-    then offset + aliased supply ripple ``ripple_pa * sin(ripple_wt + ripple_phase)`` + white noise, quantised."""
+    ``dp_true`` is the anti-aliased Δp seen by the joint-mounted transducers; the reading adds the transducer's
+    offset and white noise and the logger's quantisation."""
     for i in range(q_out.shape[0]):
         q_out[i] = np.round((qpos[i] + enc_offset[i]) / enc_res) * enc_res
     n = dp_out.shape[0]
     for i in range(n):
-        u = dp_true[i]
-        x0 = line_x[i, 0]
-        x1 = line_x[i, 1]
-        y0 = line_c[i, 0] * x0 + line_c[i, 1] * x1 + line_c[i, 4] * u
-        y1 = line_c[i, 2] * x0 + line_c[i, 3] * x1 + line_c[i, 5] * u
-        line_x[i, 0] = y0
-        line_x[i, 1] = y1
-        ripple = ripple_pa * np.sin(ripple_wt + ripple_phase[i])
-        noisy = y0 + dp_offset[i] + ripple + (0.0 + dp_std * z[i])
+        noisy = dp_true[i] + dp_offset[i] + (0.0 + dp_std * z[i])
         dp_out[i] = np.round(noisy / dp_lsb) * dp_lsb
     for i in range(6):
         ft_drift[i] += (0.0 + drift_std * z[n + i]) * ft_fs[i]

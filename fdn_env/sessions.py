@@ -5,22 +5,17 @@
 traverse length ``d_x``, hydraulic parameters (bulk modulus, supply, friction, leakage, valve bandwidth and dead band),
 link masses, sensor imperfections and the block pose.
 
-Drum and chip fracture (drawn right after the tool): ``n_teeth`` picks ``U{16..36}`` on ``lacing`` ``U{3..5}``
-helical turns with spacing error ``U(0.03, 0.08)`` rad, per-pass gain CoV ``pass_cov`` (soft ``U(0.45, 0.6)``,
-stiff ``U(0.4, 0.55)``), chip-fragment size CoV ``frag_cov`` (soft ``U(0.6, 0.9)``, stiff ``U(0.5, 0.8)``) and
-breakout fraction ``chip_rate`` (soft ``U(0.02, 0.05)``, stiff ``U(0.03, 0.06)``) — see :mod:`fdn_env.grinding`.
-
-Δp sensing chain (drawn last, after everything above, so the other draws keep their values): per joint a hydraulic
-line between chamber and valve-block transducer, second-order low-pass with natural frequency ``U(4, 10)`` Hz and
-damping ``U(0.5, 0.9)``; the aliased supply pulsation in Δp is ``U(0, 0.02)`` of the supply ripple amplitude. The
-total broadband Δp noise (white ``U(0.01, 0.02)`` MPa + ripple residual + quantisation) stays ≈ 0.01–0.021 MPa rms.
-Overrides ``dp_line_hz`` / ``dp_line_zeta`` (scalars, all joints; ``dp_line_hz = 0`` disables the line) and
-``dp_ripple_frac``. ``overrides`` (flat keys, see :data:`OVERRIDE_KEYS`) pin
-any of them, e.g. ``{"feed": 1e-3, "d_z": 0.012, "start": "slot", "seconds": 20}``.
+Drum (drawn right after the tool): ``n_strips`` kerf strips ``U{4..8}`` cut by ``lacing`` ``U{3..5}`` picks per
+revolution each, pick spacing error ``U(0.01, 0.05)`` rad and tip runout ``U(0.02, 0.10)`` mm; per-pass force-gain
+CoV ``pass_cov`` (soft ``U(0.22, 0.30)``, stiff ``U(0.18, 0.26)``; rock-cutting heterogeneity between repeated
+cuts, Roxborough: typically 20 %) — see :mod:`fdn_env.grinding` and ``docs/physics.md`` for every range's source
+class. Overrides (flat keys, see :data:`OVERRIDE_KEYS`) pin any of them, e.g.
+``{"feed": 1e-3, "d_z": 0.012, "start": "slot", "seconds": 20}``.
 
 Start modes: ``"above"`` (full episodes: the drum starts above the surface near the block's +x end, approaches,
 plunges, traverses −x, retracts) and ``"slot"`` (short episodes: the drum starts at depth inside a slot cut by an
-earlier pass, 0.5–1 mm behind the slot's end wall, so contact begins within ~1–2 s of the static phase).
+earlier pass, ``slot_gap`` (``U(0, 0.3)`` mm) behind the slot's end wall, so the picks meet the wall within a
+fraction of a second of moving forward).
 """
 
 from __future__ import annotations
@@ -45,8 +40,9 @@ MAX_PLAN_S = 540.0
 #: flat override keys accepted by :func:`sample_session` (and ``GrindingSimulator.reset(params=...)``)
 OVERRIDE_KEYS = (
     "feed", "d_z", "d_x", "plunge_rate", "start", "seconds", "static_s", "strength_scale", "pass_cov",
-    "chip_rate", "n_teeth", "supply_pressure", "supply_ripple", "beta", "pause_rate", "force_limit",
-    "jitter_cov", "block_offset_x", "block_offset_z", "x_start", "dp_line_hz", "dp_line_zeta", "dp_ripple_frac",
+    "n_strips", "lacing", "supply_pressure", "supply_ripple", "beta", "pause_rate", "force_limit",
+    "jitter_cov", "block_offset_x", "block_offset_z", "x_start", "process_damping", "flank_damping",
+    "clearance_angle", "slot_gap",
 )
 
 
@@ -59,7 +55,8 @@ class EpisodePlan:
         static_s: non-contact static phase at the start, s.
         x_start: drum-centre x where the cut begins, m.  d_x: traverse length along −x, m.  d_z: target depth, m.
         feed: traverse feed speed, m/s.  plunge_rate: plunge speed, m/s.  approach_gap: start height above
-            the surface (start "above"), m.  retract_s: retract phase duration, s.  hold_end_s: final static hold, s.
+            the surface (start "above"), m.  slot_gap: start gap between the picks and the slot's end wall
+            (start "slot"), m.  retract_s: retract phase duration, s.  hold_end_s: final static hold, s.
         pause_rate: pauses per second of traverse.  pause_s: (lo, hi) pause duration, s.
         jitter_cov: CoV of the joystick speed segments.  segment_s: (lo, hi) segment duration, s.
         force_limit: force reflex threshold, N.  seconds: total duration override (None: follow the plan).
@@ -73,6 +70,7 @@ class EpisodePlan:
     feed: float = 1.5e-3
     plunge_rate: float = 0.8e-3
     approach_gap: float = 0.012
+    slot_gap: float = 0.2e-3
     retract_s: float = 6.0
     hold_end_s: float = 2.0
     pause_rate: float = 0.02
@@ -144,7 +142,7 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         raise ValueError(f"sample_session: unknown override keys {unknown}; accepted: {list(OVERRIDE_KEYS)}")
     soft = session == "soft"
 
-    # ---- material and tool
+    # ---- material and tool (source classes: docs/physics.md)
     strength = 1.0 * math.exp(rng.normal(0.0, 0.08)) if soft else _u(rng, 2.7, 3.3)
     material = MaterialParams(
         strength_scale=float(ov.get("strength_scale", strength)),
@@ -153,31 +151,27 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         kte=300.0 * _u(rng, 0.8, 1.2),
         kr=_u(rng, 0.5, 0.7),
         ka=_u(rng, 0.1, 0.2),
-        pass_cov=float(ov.get("pass_cov", _u(rng, 0.45, 0.6) if soft else _u(rng, 0.4, 0.55))),
-        chip_rate=float(ov.get("chip_rate", _u(rng, 0.02, 0.05) if soft else _u(rng, 0.03, 0.06))),
-        field_cov=_u(rng, 0.12, 0.22),
-        field_corr_m=_u(rng, 0.015, 0.04),
-    )
-    # stochastic engagement (drawn after the original fields so the earlier draws keep their order)
-    material = replace(
-        material,
-        miss_prob=_u(rng, 0.03, 0.10),
-        miss_gain=_u(rng, 0.05, 0.3),
-        fine_cov=_u(rng, 0.10, 0.20),
+        edge_radius=_u(rng, 10e-6, 30e-6),
+        process_damping=float(ov.get("process_damping", 1.0e6 * _u(rng, 0.7, 1.4))),
+        flank_damping=float(ov.get("flank_damping", 2.0e6)),
+        clearance_angle=float(ov.get("clearance_angle", _u(rng, 0.07, 0.14))),
+        pass_cov=float(ov.get("pass_cov", _u(rng, 0.22, 0.30) if soft else _u(rng, 0.18, 0.26))),
+        field_cov=_u(rng, 0.05, 0.10),  # cast-gypsum UCS scatter within one block: CoV 5-10 % (lab test series)
+        field_corr_m=_u(rng, 0.010, 0.030),
+        fine_cov=_u(rng, 0.05, 0.15),
         fine_corr_m=_u(rng, 0.5e-3, 2.0e-3),
     )
     tool = ToolParams(
         radius=0.075 * _u(rng, 0.99, 1.01),
-        runout=_u(rng, 0.0, 0.03e-3),
+        n_strips=int(ov.get("n_strips", int(rng.integers(5, 8)))),
+        lacing=int(ov.get("lacing", int(rng.integers(5, 8)))),
+        runout=_u(rng, 0.20e-3, 0.50e-3),
+        pitch_jitter=_u(rng, 0.01, 0.05),
         speed_cov=_u(rng, 0.02, 0.05),
         speed_corr_s=_u(rng, 0.2, 1.0),
         slip=_u(rng, 0.02, 0.05),
         torque_ref=_u(rng, 35.0, 45.0),
     )
-    # many-pick drum with random brittle chip fracture (drawn after the fields above to keep their order)
-    n_picks = int(ov.get("n_teeth", int(rng.integers(16, 37))))
-    tool = replace(tool, n_teeth=n_picks, lacing=float(rng.integers(3, 6)), pitch_jitter=_u(rng, 0.03, 0.08))
-    material = replace(material, frag_cov=_u(rng, 0.6, 0.9) if soft else _u(rng, 0.5, 0.8))
 
     # ---- hydraulics
     beta = float(ov.get("beta", _u(rng, 0.7e9, 1.2e9)))
@@ -187,9 +181,10 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
             replace(
                 a,
                 beta=beta * _u(rng, 0.95, 1.05),
+                hose_volume=a.hose_volume * _u(rng, 0.8, 1.25),
                 leakage=a.leakage * _u(rng, 0.5, 2.0),
                 tau_spool=a.tau_spool * _u(rng, 0.75, 1.3),
-                deadband=_u(rng, 0.03, 0.08),
+                deadband=_u(rng, 0.01, 0.04),
                 coulomb_force=a.coulomb_force * _u(rng, 0.7, 1.3),
                 viscous=a.viscous * _u(rng, 0.7, 1.3),
                 q_nom=a.q_nom * _u(rng, 0.9, 1.1),
@@ -202,6 +197,7 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
     )
     sensors = SensorParams(
         dp_noise_std=_u(rng, 0.01e6, 0.02e6),
+        dp_bandwidth_hz=_u(rng, 200.0, 500.0),
         ft_bias_frac=_u(rng, 0.001, 0.005),
         ft_noise_frac=_u(rng, 0.0002, 0.0004),
     )
@@ -225,6 +221,7 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         feed=feed,
         plunge_rate=float(ov.get("plunge_rate", _u(rng, 0.4e-3, 0.7e-3) if soft else _u(rng, 0.3e-3, 0.45e-3))),
         approach_gap=_u(rng, 0.008, 0.015),
+        slot_gap=float(ov.get("slot_gap", _u(rng, 0.0, 0.3e-3))),
         retract_s=_u(rng, 5.0, 8.0) if seconds is None else float(np.clip(0.1 * float(seconds), 0.5, 3.0)),
         hold_end_s=_u(rng, 1.5, 3.0) if seconds is None else 0.0,
         pause_rate=float(ov.get("pause_rate", 0.03 if soft else 0.015)),
@@ -245,25 +242,6 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
     )
     hold_gain_scale = _u(rng, 0.8, 1.2)
     operator_seed = int(rng.integers(0, 2**31 - 1))
-    # ---- Δp sensing chain (hydraulic lines + supply pulsation), drawn last
-    line_hz = tuple(float(x) for x in rng.uniform(4.0, 10.0, 6))
-    line_zeta = tuple(float(x) for x in rng.uniform(0.5, 0.9, 6))
-    ripple_frac = _u(rng, 0.0, 0.02)
-    if "dp_line_hz" in ov:
-        line_hz = (float(ov["dp_line_hz"]),) * 6
-    if "dp_line_zeta" in ov:
-        line_zeta = (float(ov["dp_line_zeta"]),) * 6
-    ripple_frac = float(ov.get("dp_ripple_frac", ripple_frac))
-    if not all(z > 0.0 for z in line_zeta) or ripple_frac < 0.0:
-        raise ValueError(f"sample_session: need dp_line_zeta > 0 and dp_ripple_frac >= 0, got {line_zeta[0]}, "
-                         f"{ripple_frac}")
-    sensors = replace(
-        sensors,
-        line_hz=line_hz,
-        line_zeta=line_zeta,
-        ripple_pa=ripple_frac * supply.ripple * supply.pressure,
-        ripple_hz=supply.ripple_hz,
-    )
     return SessionParams(
         session=session,
         material=material,

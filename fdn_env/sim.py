@@ -34,7 +34,7 @@ import numpy as np
 
 from fdn_env import kernels as _k
 from fdn_env.arm_model import ArmGeometry, build_model, planar_forward, planar_inverse
-from fdn_env.grinding import RANDOM_REFILL_AT, GrindingModel
+from fdn_env.grinding import GrindingModel
 from fdn_env.hydraulics import HydraulicActuator, pack_actuators, unpack_actuators
 from fdn_env.sensors import Decimator, SensorSuite
 from fdn_env.sessions import SessionParams, sample_session
@@ -51,22 +51,24 @@ class SimConfig:
     Attributes:
         physics_dt: physics step, s (1 ms).  control_dt: control/sensor period, s (10 ms).
         geometry: arm/block geometry.  preroll_s: settling time run inside ``reset`` before t = 0, s.
-        antialias_hz: cut-off of the decimation FIR, Hz.  max_joint_speed: divergence threshold, rad/s.
+        max_joint_speed: divergence threshold, rad/s.
         ik_damping: damped-least-squares λ of the tool-velocity IK.
         position_gain: joint position-loop gain of the valve mapping, 1/s.  velocity_gain: joint velocity-error
             gain (fraction of the valve's velocity gain).  max_ref_error: anti-windup bound on the reference, rad.
+        deadband_blend: joint error over which the valve dead-band inverse is blended in, rad (a continuous
+            inverse: a servo at rest on its reference does not bang between ± dead band).
     """
 
     physics_dt: float = 0.001
     control_dt: float = 0.01
     geometry: ArmGeometry = field(default_factory=ArmGeometry)
     preroll_s: float = 0.5
-    antialias_hz: float = 40.0
     max_joint_speed: float = 3.0
     ik_damping: float = 0.02
-    position_gain: float = 2.5
+    position_gain: float = 5.0
     velocity_gain: float = 0.0
     max_ref_error: float = 0.02
+    deadband_blend: float = 1e-3
 
     @classmethod
     def from_any(cls, config: SimConfig | dict | None) -> SimConfig:
@@ -167,7 +169,10 @@ class GrindingSimulator:
         }
         g = self.geometry
         self.grinding = GrindingModel(g.block_x0, g.block_x1 - g.block_x0, g.block_top, g.block_half_y)
-        self.decimator = Decimator(self.n_sub, _N_CH, cfg.antialias_hz, 1.0 / cfg.physics_dt)
+        self.decimator = Decimator(_N_CH, 1.0 / cfg.physics_dt)
+        self._xdp = np.zeros(3)  # Δp transducer outputs (first-order lag state), Pa
+        self._jac = np.zeros((3, self.model.nv))  # drum-site translational Jacobian and M⁻¹ Jᵀ (scratch)
+        self._jac_sol = np.zeros((3, self.model.nv))
         self.session_params: SessionParams | None = None
         self.actuators: list[HydraulicActuator] = []
         self._last: SimStep | None = None
@@ -188,6 +193,7 @@ class GrindingSimulator:
         vm[_k.VM_POS_GAIN] = cfg.position_gain
         vm[_k.VM_VEL_GAIN] = cfg.velocity_gain
         vm[_k.VM_DT] = self.dt
+        vm[_k.VM_BLEND] = cfg.deadband_blend
         self._ik_active = False
         self._ik_flag = False
         self._bind_native()
@@ -277,7 +283,7 @@ class GrindingSimulator:
         precut = None
         if plan.start == "slot":
             cz0 = top - plan.d_z + R + 0.4e-3
-            gap = 0.8e-3
+            gap = plan.slot_gap
             cx0 = plan.x_start
             precut = (cx0 + 0.08, cx0 - gap, cz0 - 0.4e-3)
         else:
@@ -287,7 +293,8 @@ class GrindingSimulator:
                             offset_z=oz, precut=precut)
         q2, q3, q4 = planar_inverse(g, cx0, cz0, 0.0)
         q0 = np.array([0.0, q2, q3, q4, 0.0, 0.0])
-        d.qpos[:] = q0
+        d.qpos[:] = 0.0
+        d.qpos[:6] = q0
         d.qvel[:] = 0.0
         d.ctrl[:] = [q0[0], q0[4], q0[5]]
         mujoco.mj_forward(m, d)
@@ -310,12 +317,14 @@ class GrindingSimulator:
         self._ik_flag = False
         self._valve_gain[:] = np.array([self._joint_speed_per_command(j) for j in range(3)])
         self._valve_gain *= init_rng.uniform(0.85, 1.15, 3)
-        self._db_comp[:] = np.array([a.deadband for a in self.actuators]) * init_rng.uniform(0.75, 1.0, 3)
+        self._db_comp[:] = np.array([a.deadband for a in self.actuators]) * init_rng.uniform(0.95, 1.1, 3)
         self._valve = np.zeros(3)
         self._diverged = False
         self._update_friction()
         # settle (not recorded)
-        self.decimator.buf[:] = 0.0
+        self.decimator.state[:] = 0.0
+        self._xdp[:] = [a.delta_p for a in self.actuators]
+        self._ss[_k.SS_DP_ALPHA] = -math.expm1(-2.0 * math.pi * sp.sensors.dp_bandwidth_hz * self.config.physics_dt)
         n_pre = int(round(self.config.preroll_s / self.dt))
         for _ in range(n_pre):
             self._advance(self.tool_velocity_to_valve(np.zeros(2)))
@@ -394,23 +403,37 @@ class GrindingSimulator:
         self._valve = u = np.array(u, dtype=np.float64)  # fresh: also the SimStep's ``valve``
         d = self.data
         g = self.grinding
-        if g._gs[_k.GS_RCURSOR] > RANDOM_REFILL_AT:
-            g.ensure_randoms()
+        self._apparent_inverse_mass()
         dec = self.decimator
-        args = (self.n_sub, u, self._ss, self._ids, self._hp, self._hs, g._gp, g._gs, g._teeth, g.height, g.strength,
-                g._rbuf)
+        args = (self.n_sub, u, self._ss, self._ids, self._hp, self._hs, g._gp, g._gs, g._teeth, g.height, g.strength)
         if self._mj_fn:
-            _k.tick(self._mj_fn, self._m_addr, self._d_addr, *args, dec.taps, dec.buf, *self._mj_views, self._out)
+            _k.tick(self._mj_fn, self._m_addr, self._d_addr, *args, dec.sos, dec.state, self._xdp, *self._mj_views,
+                    self._out)
         else:  # only where the C entry point of mj_step cannot be located (same results, slower)
             m = self.model
             for k in range(self.n_sub):
                 _k.substep_pre(k, *args[1:], d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.site_xpos, d.xipos)
                 mujoco.mj_step(m, d)
-                _k.substep_post(k, self.n_sub, self._ss, self._hs, g._gs, d.sensordata, d.actuator_force, dec.buf)
-            _k.finish_tick(self.n_sub, self._ss, self._ids, self._hp, self._hs, g._gp, g.height, dec.taps, dec.buf,
+                _k.substep_post(k, self.n_sub, self._ss, self._hs, g._gs, d.sensordata, d.actuator_force, dec.sos,
+                                dec.state, self._xdp, self._out)
+            _k.finish_tick(self._ss, self._ids, self._hp, self._hs, g._gp, g.height,
                            d.qpos, d.qvel, d.site_xpos, m.dof_frictionloss, self._out)
         unpack_actuators(self._hs, self.actuators)
         self._filtered = self._out[:_N_CH].copy()
+
+    def _apparent_inverse_mass(self) -> None:
+        """The drum centre's apparent inverse mass ``J M⁻¹ Jᵀ`` (x–z block, 1/kg) into the grinding state, for the
+        implicit contact damping of :func:`fdn_env.kernels.grinding_step` (updated once per tick)."""
+        m, d = self.model, self.data
+        jac = self._jac
+        mujoco.mj_jacSite(m, d, jac, None, self._drum_sid)
+        sol = self._jac_sol
+        mujoco.mj_solveM(m, d, sol, jac)
+        a = jac @ sol.T
+        gs = self.grinding._gs
+        gs[_k.GS_APP_XX] = a[0, 0]
+        gs[_k.GS_APP_XZ] = 0.5 * (a[0, 2] + a[2, 0])
+        gs[_k.GS_APP_ZZ] = a[2, 2]
 
     @property
     def _t_phys(self) -> float:
@@ -429,7 +452,7 @@ class GrindingSimulator:
         out = self._out
         xpos = d.site_xpos
         qpos = d.qpos
-        q, dp, ft = self.sensors.read(qpos, out[_k.OUT_DP:_k.OUT_DP + 6], out[0:6], self.dt)
+        q, dp, ft = self.sensors.read(qpos[:6], out[_k.OUT_DP:_k.OUT_DP + 6], out[0:6], self.dt)
         return SimStep(
             float(self.t),
             q,
@@ -442,7 +465,7 @@ class GrindingSimulator:
             float(self.grinding.removed_volume - self._removed0),
             float(out[_k.OUT_DEPTH]),
             xpos[self._drum_sid].copy(),
-            d.qvel.copy(),
+            d.qvel[:6].copy(),
             False,
             float(qpos[1] + qpos[2] + qpos[3]),
             self._valve.copy(),
@@ -478,7 +501,7 @@ class GrindingSimulator:
         size = m.hfield_size[self._hfield_id]
         g = self.grinding
         xs = m.body_pos[self._block_id, 0] + np.linspace(-size[0], size[0], ncol)
-        prof = np.interp(xs, g.column_x(), np.asarray(g.height))
+        prof = np.interp(xs, g.column_x(), g.profile())
         base = m.body_pos[self._block_id, 2] + self.geometry.block_top - size[2]
         elev = np.clip((prof - base) / size[2], 0.0, 1.0)
         adr = int(m.hfield_adr[self._hfield_id])
