@@ -229,10 +229,22 @@ class HydraulicActuator:
         """Chamber A pressure, Pa."""
         return self._get("HS_PA")
 
+    @pressure_a.setter
+    def pressure_a(self, value: float) -> None:
+        from fdn_env import kernels as k
+
+        self.state[k.HS_PA] = float(value)
+
     @property
     def pressure_b(self) -> float:
         """Chamber B pressure, Pa."""
         return self._get("HS_PB")
+
+    @pressure_b.setter
+    def pressure_b(self, value: float) -> None:
+        from fdn_env import kernels as k
+
+        self.state[k.HS_PB] = float(value)
 
     @property
     def spool(self) -> float:

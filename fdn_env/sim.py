@@ -291,13 +291,8 @@ class GrindingSimulator:
             cz0 = top + R + plan.approach_gap
         self.grinding.reset(sp.material, sp.tool, seed=int(s_grind.generate_state(1)[0]), offset_x=ox,
                             offset_z=oz, precut=precut)
-        q2, q3, q4 = planar_inverse(g, cx0, cz0, 0.0)
-        q0 = np.array([0.0, q2, q3, q4, 0.0, 0.0])
-        d.qpos[:] = 0.0
-        d.qpos[:6] = q0
-        d.qvel[:] = 0.0
+        q0 = self._settled_pose(cx0, cz0)
         d.ctrl[:] = [q0[0], q0[4], q0[5]]
-        mujoco.mj_forward(m, d)
         init_rng = np.random.default_rng(s_init)
         bias = d.qfrc_bias.copy()
         for j, a in enumerate(self.actuators):
@@ -420,6 +415,32 @@ class GrindingSimulator:
                            d.qpos, d.qvel, d.site_xpos, m.dof_frictionloss, self._out)
         unpack_actuators(self._hs, self.actuators)
         self._filtered = self._out[:_N_CH].copy()
+
+    def _settled_pose(self, cx: float, cz: float) -> np.ndarray:
+        """Put the arm at rest with the drum centre at ``(cx, cz)`` [m] and the tool mount at its static deflection
+        under the grinder's weight (so a start in a slot does not drop the drum onto the slot floor); returns the
+        (6,) arm joint angles."""
+        m, d, g = self.model, self.data, self.geometry
+        n_arm = 6
+        target = np.array([cx, cz])
+        aim = target.copy()
+        q0 = np.zeros(n_arm)
+        for _ in range(3):
+            q2, q3, q4 = planar_inverse(g, float(aim[0]), float(aim[1]), 0.0)
+            q0 = np.array([0.0, q2, q3, q4, 0.0, 0.0])
+            d.qpos[:] = 0.0
+            d.qpos[:n_arm] = q0
+            d.qvel[:] = 0.0
+            for _ in range(3):  # mount joints: stiffness × deflection = gravity (a linear, nearly diagonal system)
+                mujoco.mj_forward(m, d)
+                k = m.jnt_stiffness[n_arm:]
+                if k.size == 0:
+                    break
+                d.qpos[n_arm:] = -d.qfrc_bias[n_arm:] / k
+            mujoco.mj_forward(m, d)
+            pos = d.site_xpos[self._drum_sid]
+            aim += target - np.array([pos[0], pos[2]])
+        return q0
 
     def _apparent_inverse_mass(self) -> None:
         """The drum centre's apparent inverse mass ``J M⁻¹ Jᵀ`` (x–z block, 1/kg) into the grinding state, for the

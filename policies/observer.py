@@ -23,15 +23,14 @@ and the Δp transducers ``u`` (no valve command, no chamber pressures, no simula
    ``r A_rod (p_B − p̂_B)``: measured on a 40 s soft operator episode ≈ 0.4 MPa rms on J2 and ≈ 1.4 MPa on J3 for
    ``flow_balance`` (7 MPa on J3 for a constant level) — i.e. tens of Nm, of the order of the cutting torques; in
    closed loop on ForceGrinding-v0 the flow balance gives ≈ 100 N rms error on fz, a constant level ≈ 550 N. It is
-   the dominant error of this observer, with seal (Coulomb) friction, the Δp hydraulic-line dynamics and the
+   the dominant error of this observer, with seal (Coulomb) friction, the rigid tool mount of its model and the
    mass/supply scatter the simulator draws per episode.
 3. **Rigid-body model.** ``mujoco.mj_inverse`` on the observer's own copy of the arm
-   (:func:`fdn_env.arm_model.build_model`, nominal masses, J2–J4 viscous damping = the nominal ``viscous``
+   (:func:`fdn_env.arm_model.build_model` with a rigid tool mount, nominal masses, J2–J4 viscous damping = the nominal ``viscous``
    coefficients, friction loss off) at ``(q_f, q̇, q̈)`` gives gravity + Coriolis + inertia + viscous torque;
    the nominal Coulomb seal friction (``seal_friction_torque`` at the estimated pressures, smoothed sign of
-   ``q̇``) is added when ``coulomb`` is on. This model torque is passed through the nominal hydraulic-line
-   low-pass (``line_hz``, ``line_zeta``; the Δp transducers see the chambers through their hoses) so both
-   torques are time aligned.
+   ``q̇``) is added when ``coulomb`` is on. The Δp transducers sit at the joints (a 200–500 Hz first-order
+   transducer, no hydraulic line in the measurement), so the model torque needs no time alignment at 100 Hz.
 4. **Tare.** The external joint torque ``τ_ext = τ_model − τ_act`` (from ``M q̈ + c + D q̇ + F_c = τ_act + τ_ext``)
    is averaged over the first ``static_s`` seconds of each stream (no contact, arm at rest) and that offset is
    subtracted afterwards (Δp transducer offsets, the unknown initial pressure level, mass errors at the start pose).
@@ -54,7 +53,7 @@ Exposed as a wrench source of the protocol (``estimator.sources``): ``make_sourc
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import mujoco
@@ -64,7 +63,6 @@ import scipy.signal
 from estimator.signal import CausalInputFilter
 from fdn_env.arm_model import HYDRAULIC_JOINTS, ArmGeometry, build_model
 from fdn_env.hydraulics import P_TANK, HydraulicActuator, SupplyParams, default_actuator_params
-from fdn_env.sensors import line_coefficients
 from policies._protocol import WrenchEstimate, stream_mask
 
 __all__ = ["ObserverConfig", "WrenchObserver", "ObserverSource", "OBSERVED_COMPONENTS", "DEFAULT_STD"]
@@ -92,7 +90,6 @@ class ObserverConfig:
         pressure_tau_s: relaxation time of p̂_B toward the flow balance while moving, s.
         rod_speed_threshold: rod speed below which the chambers count as locked, m/s.
         coulomb: add the nominal Coulomb seal friction to the model torque.
-        line_hz, line_zeta: nominal Δp hydraulic-line low-pass applied to the model torque (0 disables), Hz, -.
         output_hz: optional 2nd-order Butterworth low-pass of the wrench estimate, Hz (0 disables).
         static_s: tare window at the start of each stream, s.
         std: (6,) reported std per component, N / Nm.
@@ -110,8 +107,6 @@ class ObserverConfig:
     pressure_tau_s: float = 3.0
     rod_speed_threshold: float = 2.0e-5
     coulomb: bool = True
-    line_hz: float = 7.0
-    line_zeta: float = 0.7
     output_hz: float = 0.0
     static_s: float = 1.0
     std: tuple[float, ...] = DEFAULT_STD
@@ -126,7 +121,7 @@ class ObserverConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"ObserverConfig.{name} must be a finite number > 0, got {v!r}")
-        for name in ("line_hz", "output_hz", "return_pressure", "rod_speed_threshold"):
+        for name in ("output_hz", "return_pressure", "rod_speed_threshold"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"ObserverConfig.{name} must be a finite number >= 0, got {v!r}")
@@ -146,31 +141,6 @@ class ObserverConfig:
         return d
 
 
-class _SecondOrderLowpass:
-    """Batched discrete 2nd-order low-pass (S streams × C channels), state starts at the first input (steady)."""
-
-    def __init__(self, coefficients: np.ndarray, shape: tuple[int, int]):
-        self.c = coefficients  # (6,) a00 a01 a10 a11 b0 b1 of fdn_env.sensors.line_coefficients
-        self.x = np.zeros((*shape, 2))
-        self.fresh = np.ones(shape[0], dtype=bool)
-
-    def reset(self, mask: np.ndarray) -> None:
-        self.x[mask] = 0.0
-        self.fresh[mask] = True
-
-    def __call__(self, u: np.ndarray) -> np.ndarray:
-        c, x = self.c, self.x
-        if self.fresh.any():
-            x[self.fresh, :, 0] = u[self.fresh]
-            x[self.fresh, :, 1] = 0.0
-            self.fresh[:] = False
-        y0 = c[0] * x[..., 0] + c[1] * x[..., 1] + c[4] * u
-        y1 = c[2] * x[..., 0] + c[3] * x[..., 1] + c[5] * u
-        x[..., 0] = y0
-        x[..., 1] = y1
-        return y0.copy()
-
-
 class WrenchObserver:
     """Batched model-based wrench observer over ``n_streams`` streams (see the module docstring).
 
@@ -187,7 +157,9 @@ class WrenchObserver:
             raise ValueError(f"WrenchObserver: n_streams must be a positive integer, got {n_streams!r}")
         self.config = cfg = config if isinstance(config, ObserverConfig) else ObserverConfig(**(config or {}))
         self.n_streams = s = int(n_streams)
-        self.model = build_model(geometry)
+        # the observer's rigid-body model: the elastomer tool mount is rigid (its ~10 Hz dynamics lie in the band
+        # the estimator, not this quasi-static observer, is for)
+        self.model = build_model(replace(geometry or ArmGeometry(), mount_hz=0.0))
         m = self.model
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self.data = mujoco.MjData(m)
@@ -203,8 +175,6 @@ class WrenchObserver:
         self.filter = CausalInputFilter(s, self.n_joints, cfg.fs_hz, cutoff_hz=cfg.cutoff_hz,
                                         savgol_window=cfg.savgol_window, savgol_polyorder=cfg.savgol_polyorder)
         self.dt = 1.0 / cfg.fs_hz
-        line = line_coefficients((cfg.line_hz,), (cfg.line_zeta,), 1, self.dt)[0]
-        self._line = _SecondOrderLowpass(line, (s, 3))
         self._out_sos = (scipy.signal.butter(2, cfg.output_hz, fs=cfg.fs_hz, output="sos")
                          if cfg.output_hz > 0 else None)
         self._out_zi = None if self._out_sos is None else np.zeros((self._out_sos.shape[0], s, 2, 3))
@@ -232,7 +202,6 @@ class WrenchObserver:
         """Forget the selected streams (None = all; indices or (S,) bool mask): new tare, new filter state."""
         mask = stream_mask(stream_ids, self.n_streams)
         self.filter.reset(mask)
-        self._line.reset(mask)
         if self._out_zi is not None:
             self._out_zi[:, mask] = 0.0
         self._out_fresh[mask] = True
@@ -333,7 +302,7 @@ class WrenchObserver:
             ta, coul = self._actuator_torque(qf[i, j], qd[i, j], uf[i, j], i)
             tau_model[i] = tm + coul
             tau_act[i] = ta
-        tau_ext = self._line(tau_model) - tau_act  # = Jᵀ w_tool (the joint torque the contact applies)
+        tau_ext = tau_model - tau_act  # = Jᵀ w_tool (the joint torque the contact applies)
         upd = valid
         self._started |= valid
         in_tare = upd & (self._count < self._n_static)

@@ -1,0 +1,98 @@
+"""Fidelity of the simulator against the paper's real data, over several default datasets (issue 7 acceptance).
+
+    python benchmarks/bench_fidelity.py [--seeds 0 1 2 3] [--workers 2]
+
+For each base seed, simulates the default 12-episode dataset (``fdn_env.generate.default_specs``: 6 soft + 6 stiff,
+plan-driven durations, the episodes ``fdn simulate --seed K`` writes) and prints, per dataset and pooled over all of
+them: HF (> 1 Hz) share of the processed wrench and of the noise-free true wrench (both low-passed at 15 Hz as in
+``fdn_env.fidelity``), raw-sensor energy at <= 15 Hz, per-episode max |f| / max |m| ranges, d_z / d_x / |E[v_x]|
+ranges, stiff > soft, and the leave-one-out R² of the linear map [Δp, q] -> 1 Hz wrench in contact. Targets
+(``fdn_env.fidelity.TARGETS`` and issue 7): HF 78-92 % (sensor and true), <= 15 Hz >= 90 %, max |f| 80-700 N and
+max |m| 20-200 Nm for every episode, LOO R² median >= 0.7 and every episode >= 0.4.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from estimator.signal import lowpass
+from fdn_env.dataset import simulate_episode
+from fdn_env.dataset_stats import band_energy
+from fdn_env.fidelity import TARGETS, _regression_r2, episode_figures
+from fdn_env.generate import default_specs
+
+
+def _one(spec):
+    ep = simulate_episode(seed=spec.seed, session=spec.session, seconds=spec.seconds)
+    ep.metadata["name"] = spec.name
+    fig = episode_figures(ep)
+    w = ep.extras["wrench_true_base"]
+    fs = ep.sampling_rate_hz
+    lo, hi = band_energy([lowpass(w, fs, 15.0)], fs, 1.0)
+    fig["true_le_1hz"], fig["true_gt_1hz"] = lo, hi
+    return ep, fig
+
+
+def _share(figs, lo_key, hi_key):
+    lo = sum(f[lo_key] for f in figs)
+    hi = sum(f[hi_key] for f in figs)
+    return hi / (lo + hi) if lo_key.endswith("1hz") else lo / (lo + hi)
+
+
+def _report(label, figs, r2):
+    hf = _share(figs, "energy_le_1hz", "energy_gt_1hz")
+    hf_true = _share(figs, "true_le_1hz", "true_gt_1hz")
+    b15 = sum(f["energy_le_15hz_raw"] for f in figs) / sum(
+        f["energy_le_15hz_raw"] + f["energy_gt_15hz_raw"] for f in figs)
+    soft = [f for f in figs if f["session"] == "soft"]
+    stiff = [f for f in figs if f["session"] == "stiff"]
+
+    def rng(key, scale=1.0, items=figs):
+        v = [abs(f[key]) * scale for f in items]
+        return f"{min(v):.1f}-{max(v):.1f}"
+
+    lo_hf, hi_hf = TARGETS["hf_share"]
+    f_ok = all(TARGETS["max_force_n"][0] <= f["max_force_n"] <= TARGETS["max_force_n"][1] for f in figs)
+    m_ok = all(TARGETS["max_moment_nm"][0] <= f["max_moment_nm"] <= TARGETS["max_moment_nm"][1] for f in figs)
+    stiffer = np.mean([f["max_force_n"] for f in stiff]) > np.mean([f["max_force_n"] for f in soft])
+    r2v = np.array(list(r2.values()))
+    print(f"{label}: HF sensor {hf:.1%} true {hf_true:.1%} (target {lo_hf:.0%}-{hi_hf:.0%}); raw <= 15 Hz {b15:.1%} "
+          f"(>= {TARGETS['below_15hz_share_min']:.0%})")
+    print(f"  max|f| soft {rng('max_force_n', items=soft)} stiff {rng('max_force_n', items=stiff)} N "
+          f"(all in band: {f_ok}); max|m| soft {rng('max_moment_nm', items=soft)} "
+          f"stiff {rng('max_moment_nm', items=stiff)} Nm (all in band: {m_ok}); stiff > soft: {stiffer}")
+    print(f"  d_z {rng('d_z_m', 1e3)} mm, d_x {rng('d_x_m', 1e3)} mm, |E[v_x]| {rng('mean_vx_m_s', 1e3)} mm/s, "
+          f"durations {rng('duration_s')} s")
+    print(f"  LOO R² median {np.median(r2v):.2f}, min {r2v.min():.2f} ({min(r2, key=r2.get)}) "
+          "(targets >= 0.7 / >= 0.4)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    all_figs, all_r2 = [], {}
+    t0 = time.perf_counter()
+    for seed in args.seeds:
+        specs = default_specs(seed=seed)
+        with ProcessPoolExecutor(args.workers) as ex:
+            results = list(ex.map(_one, specs))
+        episodes = [r[0] for r in results]
+        figs = [r[1] for r in results]
+        r2 = {}
+        for ep in episodes:
+            r2[ep.name] = _regression_r2([e for e in episodes if e is not ep], ep)
+        _report(f"seed {seed}", figs, r2)
+        all_figs += figs
+        all_r2.update({f"s{seed}/{k}": v for k, v in r2.items()})
+    _report(f"pooled over seeds {args.seeds}", all_figs, all_r2)
+    print(f"({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
