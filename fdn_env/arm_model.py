@@ -66,7 +66,7 @@ class ArmGeometry:
     m_ft: float = 0.6
     m_grinder: float = 11.0
     mount_hz: float = 10.0
-    mount_zeta: float = 0.2
+    mount_zeta: float = 0.15
     mount_rot_hz: float = 10.0
     block_x0: float = 0.60
     block_x1: float = 1.10

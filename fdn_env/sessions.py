@@ -209,7 +209,7 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         raise ValueError(f"sample_session: start must be 'above' or 'slot', got {start!r}")
     feed = float(ov.get("feed", (rng.normal(1.5e-3, 0.12e-3) if soft else rng.normal(0.46e-3, 0.05e-3))))
     feed = max(feed, 0.1e-3)
-    d_z = float(ov.get("d_z", _u(rng, 0.0115, 0.0150)))
+    d_z = float(ov.get("d_z", _u(rng, 0.0110, 0.0145)))
     d_x = float(ov.get("d_x", _u(rng, 0.155, 0.215) if soft else _u(rng, 0.145, 0.225)))
     static_default = 5.0 if seconds is None else float(np.clip(0.3 * float(seconds), 1.0, 3.5))
     plan = EpisodePlan(

@@ -27,14 +27,18 @@ def test_short_episode_statistics_are_in_band():
     assert 0.75 < hf < 0.97
     assert lo15 >= TARGETS["below_15hz_share_min"]
     assert abs(fig["mean_vx_m_s"]) == pytest.approx(1.5e-3, rel=0.5)
-    # the processed F/T reading agrees with the ground truth wrench (offset removal works, noise is small)
+    # below the tool mount's resonance the processed F/T reading follows the contact wrench (offset removal works,
+    # noise is small); above it the sensor sees the mount's spring-damper force, not the contact force
+    import scipy.signal
+
     from fdn_env.fidelity import processed_wrench
 
-    proc = processed_wrench(ep)
-    truth = ep.extras["wrench_true_base"]
+    sos = scipy.signal.butter(4, 1.0, fs=ep.sampling_rate_hz, output="sos")
+    proc = scipy.signal.sosfiltfilt(sos, processed_wrench(ep), axis=0)
+    truth = scipy.signal.sosfiltfilt(sos, ep.extras["wrench_true_base"], axis=0)
     c = ep.extras["contact"]
-    corr = np.corrcoef(proc[c, 0], truth[c, 0])[0, 1]
-    assert corr > 0.8
+    for j in (0, 2, 4):  # fx, fz, my: the planar cutting wrench
+        assert np.corrcoef(proc[c, j], truth[c, j])[0, 1] > 0.95
 
 
 def _episode(job):
