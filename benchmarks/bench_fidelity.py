@@ -19,22 +19,15 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from estimator.signal import lowpass
 from fdn_env.dataset import simulate_episode
-from fdn_env.dataset_stats import band_energy
-from fdn_env.fidelity import TARGETS, _regression_r2, episode_figures
+from fdn_env.fidelity import TARGETS, episode_figures, leave_one_out_r2
 from fdn_env.generate import default_specs
 
 
 def _one(spec):
     ep = simulate_episode(seed=spec.seed, session=spec.session, seconds=spec.seconds)
     ep.metadata["name"] = spec.name
-    fig = episode_figures(ep)
-    w = ep.extras["wrench_true_base"]
-    fs = ep.sampling_rate_hz
-    lo, hi = band_energy([lowpass(w, fs, 15.0)], fs, 1.0)
-    fig["true_le_1hz"], fig["true_gt_1hz"] = lo, hi
-    return ep, fig
+    return ep, episode_figures(ep)
 
 
 def _share(figs, lo_key, hi_key):
@@ -45,7 +38,7 @@ def _share(figs, lo_key, hi_key):
 
 def _report(label, figs, r2):
     hf = _share(figs, "energy_le_1hz", "energy_gt_1hz")
-    hf_true = _share(figs, "true_le_1hz", "true_gt_1hz")
+    hf_true = _share(figs, "energy_le_1hz_true", "energy_gt_1hz_true")
     b15 = sum(f["energy_le_15hz_raw"] for f in figs) / sum(
         f["energy_le_15hz_raw"] + f["energy_gt_15hz_raw"] for f in figs)
     soft = [f for f in figs if f["session"] == "soft"]
@@ -84,9 +77,7 @@ def main() -> None:
             results = list(ex.map(_one, specs))
         episodes = [r[0] for r in results]
         figs = [r[1] for r in results]
-        r2 = {}
-        for ep in episodes:
-            r2[ep.name] = _regression_r2([e for e in episodes if e is not ep], ep)
+        r2 = leave_one_out_r2(episodes)
         _report(f"seed {seed}", figs, r2)
         all_figs += figs
         all_r2.update({f"s{seed}/{k}": v for k, v in r2.items()})

@@ -44,7 +44,8 @@ class ArmGeometry:
         m_*: link masses, kg.
         mount_hz, mount_zeta: elastomer tool mount between the F/T sensor and the grinder (six spring-damper joints
             tuned on the grinder's own mass and inertia): uncoupled natural frequency, Hz, and damping ratio, -
-            (vibration-isolating elastomer mounts: 5–20 Hz, ζ 0.1–0.3; ``mount_hz = 0`` makes the mount rigid).
+            (vibration-isolating elastomer mounts: 5–20 Hz, ζ 0.05–0.3; ``mount_hz = 0`` makes the mount rigid).
+        mount_rot_hz: uncoupled natural frequency of the mount's three rocking hinges, Hz (0: rigid in rotation).
         block_*: gypsum block box (centre x, half sizes, top height), m.
     """
 
@@ -101,12 +102,13 @@ def _mount_joints(g: ArmGeometry, tool_drop: float) -> str:
     ixx, iyy, izz = (float(v) for v in _box_inertia(m, 0.12, 0.14, tool_drop).split())
     rows = []
     wr = 2.0 * math.pi * g.mount_rot_hz
-    joints = [("mount_x", "slide", "1 0 0", m, w), ("mount_y", "slide", "0 1 0", m, w), ("mount_z", "slide", "0 0 1", m, w)]
-    if g.mount_rot_hz > 0.0:
-        joints += [("mount_rx", "hinge", "1 0 0", ixx + m * d * d, wr), ("mount_ry", "hinge", "0 1 0", iyy + m * d * d, wr),
-                   ("mount_rz", "hinge", "0 0 1", izz, wr)]
-    for name, kind, axis, inertia, w in joints:
-        k = inertia * w * w
+    joints = [("mount_x", "slide", "1 0 0", m, w), ("mount_y", "slide", "0 1 0", m, w),
+              ("mount_z", "slide", "0 0 1", m, w)]
+    if g.mount_rot_hz > 0.0:  # rocking hinges at the flange (inertia about the flange)
+        joints += [("mount_rx", "hinge", "1 0 0", ixx + m * d * d, wr),
+                   ("mount_ry", "hinge", "0 1 0", iyy + m * d * d, wr), ("mount_rz", "hinge", "0 0 1", izz, wr)]
+    for name, kind, axis, inertia, omega in joints:
+        k = inertia * omega * omega
         c = 2.0 * g.mount_zeta * math.sqrt(k * inertia)
         rows.append(f'<joint name="{name}" type="{kind}" axis="{axis}" stiffness="{k:.6g}" damping="{c:.6g}"/>')
     pad = "\n" + " " * 22

@@ -16,7 +16,7 @@ from estimator.episodes import Episode
 from estimator.signal import lowpass, remove_static_offset
 from fdn_env.dataset_stats import band_energy, episode_row, processed_wrench, raw_base_wrench
 
-__all__ = ["base_wrench", "processed_wrench", "episode_figures", "dataset_figures", "TARGETS"]
+__all__ = ["base_wrench", "processed_wrench", "episode_figures", "dataset_figures", "leave_one_out_r2", "TARGETS"]
 
 #: acceptance bands of issue 3 (SI units)
 TARGETS = {
@@ -28,6 +28,8 @@ TARGETS = {
     "d_x_m": (0.130, 0.240),
     "abs_mean_vx_m_s": (0.3e-3, 1.7e-3),
     "regression_r2_min": 0.5,
+    "loo_r2_median_min": 0.7,
+    "loo_r2_each_min": 0.4,
 }
 
 
@@ -43,6 +45,7 @@ def episode_figures(episode: Episode) -> dict:
     row = episode_row(episode, wrench=proc)
     lo1, hi1 = band_energy([proc], fs, 1.0)
     lo15, hi15 = band_energy([raw_base_wrench(episode)], fs, 15.0)
+    lo1_true, hi1_true = band_energy([lowpass(np.asarray(episode.extras["wrench_true_base"]), 15.0, fs)], fs, 1.0)
 
     def metres(mm: float | None) -> float:
         return float("nan") if mm is None else mm * 1e-3
@@ -63,6 +66,8 @@ def episode_figures(episode: Episode) -> dict:
         "energy_gt_1hz": hi1,
         "energy_le_15hz_raw": lo15,
         "energy_gt_15hz_raw": hi15,
+        "energy_le_1hz_true": lo1_true,
+        "energy_gt_1hz_true": hi1_true,
     }
 
 
@@ -114,9 +119,17 @@ def dataset_figures(episodes: Sequence[Episode], test_names: Sequence[str] | Non
         train = [e for e in episodes if e.name not in test_names]
         if test and train:
             r2[name] = _regression_r2(train, test[0])
+    lo1_true = sum(p["energy_le_1hz_true"] for p in per)
+    hi1_true = sum(p["energy_gt_1hz_true"] for p in per)
     return {
         "episodes": per,
         "hf_share": hi1 / (lo1 + hi1),
+        "hf_share_true": hi1_true / (lo1_true + hi1_true),
         "below_15hz_share": lo15 / (lo15 + hi15),
         "regression_r2": r2,
     }
+
+
+def leave_one_out_r2(episodes: Sequence[Episode]) -> dict[str, float]:
+    """``{name: R²}`` of the [Δp, q] -> 1 Hz wrench map fitted on all other episodes (in contact)."""
+    return {e.name: _regression_r2([o for o in episodes if o is not e], e) for e in episodes}

@@ -305,6 +305,13 @@ class HydraulicActuator:
             if pa < P_MIN + 0.2e6:
                 pa = pressure_b
                 pb = (self.area_a * pressure_b - force) / self.area_b
+        relief = float(self.p.relief)
+        if not (P_MIN <= pa <= relief and P_MIN <= pb <= relief):
+            raise ValueError(
+                f"HydraulicActuator.set_equilibrium: {torque:.1f} Nm at q = {q:.3f} rad needs chamber pressures "
+                f"p_A = {pa / 1e6:.2f} MPa, p_B = {pb / 1e6:.2f} MPa, outside [{P_MIN / 1e6:.2f}, "
+                f"{relief / 1e6:.2f}] MPa (cavitation, relief); the actuator cannot hold it"
+            )
         self.state[:] = 0.0
         self.state[k.HS_PA], self.state[k.HS_PB], self.state[k.HS_TORQUE] = pa, pb, torque
 
@@ -342,7 +349,9 @@ class HydraulicActuator:
 
     # ---------------------------------------------------------------- dynamics
     def step(self, command: float, q: float, qdot: float, p_supply: float, h: float) -> float:
-        """Advance by ``h`` [s] with valve ``command`` in [-1, 1] at joint state (q [rad], q̇ [rad/s]); returns τ [Nm]."""
+        """Advance by ``h`` [s] with valve ``command`` in [-1, 1] at joint state (q [rad], q̇ [rad/s]).
+
+        Returns τ [Nm]."""
         from fdn_env.kernels import hydraulic_step
 
         return float(hydraulic_step(self.row, self.state, float(command), float(q), float(qdot), float(p_supply),

@@ -26,11 +26,11 @@ and the Δp transducers ``u`` (no valve command, no chamber pressures, no simula
    the dominant error of this observer, with seal (Coulomb) friction, the rigid tool mount of its model and the
    mass/supply scatter the simulator draws per episode.
 3. **Rigid-body model.** ``mujoco.mj_inverse`` on the observer's own copy of the arm
-   (:func:`fdn_env.arm_model.build_model` with a rigid tool mount, nominal masses, J2–J4 viscous damping = the nominal ``viscous``
-   coefficients, friction loss off) at ``(q_f, q̇, q̈)`` gives gravity + Coriolis + inertia + viscous torque;
-   the nominal Coulomb seal friction (``seal_friction_torque`` at the estimated pressures, smoothed sign of
-   ``q̇``) is added when ``coulomb`` is on. The Δp transducers sit at the joints (a 200–500 Hz first-order
-   transducer, no hydraulic line in the measurement), so the model torque needs no time alignment at 100 Hz.
+   (:func:`fdn_env.arm_model.build_model` with a rigid tool mount, nominal masses, J2–J4 viscous damping = the
+   nominal ``viscous`` coefficients, friction loss off) at ``(q_f, q̇, q̈)`` gives gravity + Coriolis + inertia +
+   viscous torque; the nominal Coulomb seal friction (``seal_friction_torque`` at the estimated pressures,
+   smoothed sign of ``q̇``) is added when ``coulomb`` is on. The Δp transducers sit at the joints (a 200–500 Hz
+   first-order transducer, no hydraulic line in the measurement), so the model torque needs no time alignment.
 4. **Tare.** The external joint torque ``τ_ext = τ_model − τ_act`` (from ``M q̈ + c + D q̇ + F_c = τ_act + τ_ext``)
    is averaged over the first ``static_s`` seconds of each stream (no contact, arm at rest) and that offset is
    subtracted afterwards (Δp transducer offsets, the unknown initial pressure level, mass errors at the start pose).

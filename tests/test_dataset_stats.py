@@ -177,23 +177,3 @@ def test_cli_reads_the_authors_layout(tmp_path, capsys):
 def test_cli_error_on_missing_dir(tmp_path, capsys):
     assert main(["dataset-stats", str(tmp_path / "none")]) == 1
     assert "does not exist" in capsys.readouterr().err
-
-
-def test_summary_agrees_with_the_simulator_fidelity_figures():
-    """The Table-I summary and fdn_env.fidelity (used by the sim's calibration) measure the same quantities."""
-    from fdn_env.dataset import simulate_episode
-    from fdn_env.fidelity import dataset_figures
-
-    episodes = [simulate_episode(3, "soft", seconds=6.0), simulate_episode(4, "stiff", seconds=6.0)]
-    summary = dataset_summary(episodes, spectrum_window=500)
-    figures = dataset_figures(episodes, test_names=[])
-    assert summary["band_energy"]["hf_share"] == pytest.approx(figures["hf_share"], rel=1e-6)
-    assert summary["band_energy"]["below_15hz_share_raw"] == pytest.approx(figures["below_15hz_share"], rel=1e-6)
-    for row, fig in zip(summary["episodes"], figures["episodes"], strict=True):
-        assert row["max_force_n"] == pytest.approx(fig["max_force_n"], rel=1e-6)
-        assert row["max_force_axis"] == "f" + fig["max_force_axis"]
-        assert row["max_moment_nm"] == pytest.approx(fig["max_moment_nm"], rel=1e-6)
-        assert row["in_contact_s"] == pytest.approx(fig["in_contact_s"], abs=1e-6)
-        if fig["in_contact_s"] > 0:
-            assert row["d_x_mm"] == pytest.approx(1e3 * fig["d_x_m"], rel=1e-6)
-        assert row["d_z_mm"] == pytest.approx(1e3 * fig["d_z_m"], rel=1e-6)

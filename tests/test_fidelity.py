@@ -1,7 +1,8 @@
 """Fidelity of the simulated data against the paper's real data (issue 3 acceptance bands).
 
-The fast test checks one short episode; the slow test generates the default 12-episode dataset (6 soft + 6 stiff,
-plan-driven durations, ~65 min of robot time, a few minutes on 2 cores) and checks every band.
+The first test checks one short episode; the second generates the default 12-episode dataset (6 soft + 6 stiff,
+plan-driven durations, ~60 min of robot time, ~90 s on 2 cores) and checks every band. Both run in CI;
+``benchmarks/bench_fidelity.py`` prints the same figures for the default dataset and for seeds 1-3.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import numpy as np
 import pytest
 
 from fdn_env.dataset import simulate_episode
-from fdn_env.fidelity import TARGETS, dataset_figures, episode_figures
+from fdn_env.fidelity import TARGETS, dataset_figures, episode_figures, leave_one_out_r2
+from fdn_env.generate import default_specs
 
 
 def test_short_episode_statistics_are_in_band():
@@ -41,19 +43,21 @@ def test_short_episode_statistics_are_in_band():
         assert np.corrcoef(proc[c, j], truth[c, j])[0, 1] > 0.95
 
 
-def _episode(job):
-    session, seed = job
-    return simulate_episode(seed, session, None)
+def _episode(spec):
+    ep = simulate_episode(seed=spec.seed, session=spec.session, seconds=spec.seconds)
+    ep.metadata["name"] = spec.name
+    return ep
 
 
-@pytest.mark.slow
 def test_default_dataset_meets_the_fidelity_targets():
-    jobs = [("stiff", 200 + i) for i in range(6)] + [("soft", 100 + i) for i in range(6)]
+    """The default dataset (``fdn simulate`` seed 0, the one the README reports; ~90 s on 2 cores) meets every band
+    of the paper's real data, with the HF share measured on the sensor reading and on the noise-free true wrench."""
     with ProcessPoolExecutor(2) as ex:
-        episodes = list(ex.map(_episode, jobs))
-    fig = dataset_figures(episodes, test_names=["soft_100", "stiff_200"])
+        episodes = list(ex.map(_episode, default_specs(seed=0)))
+    fig = dataset_figures(episodes)
     lo, hi = TARGETS["hf_share"]
     assert lo <= fig["hf_share"] <= hi, fig["hf_share"]
+    assert lo <= fig["hf_share_true"] <= hi, fig["hf_share_true"]
     assert fig["below_15hz_share"] >= TARGETS["below_15hz_share_min"], fig["below_15hz_share"]
     soft = [p for p in fig["episodes"] if p["session"] == "soft"]
     stiff = [p for p in fig["episodes"] if p["session"] == "stiff"]
@@ -66,5 +70,6 @@ def test_default_dataset_meets_the_fidelity_targets():
         assert TARGETS["abs_mean_vx_m_s"][0] <= abs(p["mean_vx_m_s"]) <= TARGETS["abs_mean_vx_m_s"][1], p
     assert np.mean([p["max_force_n"] for p in stiff]) > np.mean([p["max_force_n"] for p in soft])
     assert np.mean([p["max_moment_nm"] for p in stiff]) > np.mean([p["max_moment_nm"] for p in soft])
-    for name, r2 in fig["regression_r2"].items():
-        assert r2 >= TARGETS["regression_r2_min"], (name, r2)
+    r2 = leave_one_out_r2(episodes)
+    assert np.median(list(r2.values())) >= TARGETS["loo_r2_median_min"], r2
+    assert min(r2.values()) >= TARGETS["loo_r2_each_min"], r2

@@ -1,377 +1,41 @@
-"""Compiled kernels (fdn_env.kernels) against the pure-Python reference implementations they replace."""
+"""Compiled kernels (fdn_env.kernels) and the simulator plumbing around them: behaviour, limits and invariances.
+
+The kernels are the one implementation of the physics, so nothing here replays a transcription of them: the tick
+is checked against its own Python-loop fallback and across processes (determinism), the sensor chain against
+scipy's filters (the readable oracle of a biquad cascade) and against its specification (band edges, bandwidth,
+noise levels), the valve mapping by what it must achieve (a continuous dead-band inverse, the requested tool
+velocity), and the drum motor's random events by their step-size independence. SI units throughout.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import math
-import random
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.signal import lfilter, sosfilt, sosfreqz
 
 from fdn_env import kernels as K
 from fdn_env.grinding import GrindingModel, MaterialParams, ToolParams
 from fdn_env.hydraulics import HydraulicActuator, default_actuator_params, pack_actuators, unpack_actuators
-from fdn_env.sensors import SensorParams, SensorSuite
+from fdn_env.sensors import Decimator, SensorParams, SensorSuite, decimation_filter
 from fdn_env.sim import GrindingSimulator
 
-TWO_PI = 2.0 * math.pi
-HALF_PI = 0.5 * math.pi
+#: episode overrides that put the block out of the drum's reach (free-air motion)
+FREE_AIR = {"start": "above", "seconds": 20, "supply_ripple": 0.0, "block_offset_x": -0.6, "block_offset_z": -0.1}
 
 
-class _BufferedRandom(random.Random):
-    """``random.Random`` whose ``random()`` replays a recorded stream (CPython's own lognormvariate/uniform on it)."""
-
-    def __init__(self, values):
-        super().__init__(0)
-        self._values = list(values)
-        self._i = 0
-
-    def random(self):
-        v = self._values[self._i]
-        self._i += 1
-        return v
+@pytest.fixture(scope="module")
+def sim() -> GrindingSimulator:
+    """One simulator for the tests of this module (each test resets it)."""
+    return GrindingSimulator()
 
 
-class _ReferenceGrinding:
-    """The original pure-Python GrindingModel step, on list copies of a freshly reset model's state."""
-
-    def __init__(self, g: GrindingModel):
-        self.material, self.tool = g.material, g.tool
-        self.x0, self.dx, self.nx, self.omega, self.n_teeth = g.x0, g.dx, g.nx, g.omega, g.n_teeth
-        self.height = g.height.tolist()
-        self.strength = g.strength.tolist()
-        twin = random.Random()
-        twin.setstate(g.rand.getstate())  # the model refills its buffer from the same stream
-        self.rand = _BufferedRandom(g._rbuf.tolist() + [twin.random() for _ in range(40000)])
-        self.angle = g.angle
-        for name in ("tooth_offset", "tooth_radius", "tooth_y", "tooth_lean", "gain", "chip_smooth"):
-            setattr(self, name, getattr(g, name).tolist())
-        self.chip_steps = [int(v) for v in g.chip_steps]
-        self.chip_factor = g.chip_factor.tolist()
-        self.engaged_recent = [int(v) for v in g.engaged_recent]
-        self.removed_volume = g.removed_volume
-        self._gain_mu, self._gain_sigma = g._gain_mu, g._gain_sigma
-        self._lp1 = [0.0] * 6
-        self._lp2 = [0.0] * 6
-        self._pose = None
-        self._speed = float(g._gs[K.GS_SPEED])
-
-    def step(self, cx: float, cy: float, cz: float, h: float) -> tuple[float, float, float, float, float, float]:
-        """Advance the drum by ``h`` [s] at centre (cx, cy, cz) [m]; returns the wrench on the tool (base frame).
-
-        Returns:
-            ``(fx, fy, fz, mx, my, mz)``: force [N] and moment about the drum centre [Nm].
-        """
-        mat = self.material
-        body_cx, body_cz = cx, cz
-        pose = self._pose
-        if pose is None:
-            pose = self._pose = [cx, cz]
-        else:
-            beta = h / (h + mat.engagement_tau_s)
-            pose[0] += beta * (cx - pose[0])
-            pose[1] += beta * (cz - pose[1])
-        cx, cz = pose[0], pose[1]
-        H = self.height
-        S = self.strength
-        dx = self.dx
-        x0 = self.x0
-        nx = self.nx
-        rnd = self.rand
-        tool = self.tool
-        w = self._speed
-        load = min(abs(self._lp2[4]) / tool.torque_ref, 2.0)
-        ratio = max(1.0 + w - tool.slip * load, 0.2)
-        da = self.omega * h * ratio
-        xi = math.sqrt(3.0) * (2.0 * rnd.random() - 1.0)
-        self._speed = w - w * h / tool.speed_corr_s + tool.speed_cov * math.sqrt(2.0 * h / tool.speed_corr_s) * xi
-        a_prev_base = self.angle
-        self.angle = a_prev_base + da
-        if self.angle > math.pi:
-            self.angle -= TWO_PI
-        b = self.tool.width
-        kc = mat.kc
-        mc = mat.mc
-        kte = mat.kte
-        kr = mat.kr
-        ka = mat.ka
-        fcap = mat.fracture_force
-        lace = self.n_teeth / tool.lacing  # per-pick chip / slot-mean chip (kerf b * lacing / n)
-        frag_sigma = math.sqrt(math.log(1.0 + mat.frag_cov**2))
-        frag_mu = -0.5 * frag_sigma * frag_sigma
-        fx = fy = fz = mx = my = mz = 0.0
-        inv_dx = 1.0 / dx
-        for k in range(self.n_teeth):
-            a0 = a_prev_base + self.tooth_offset[k]
-            a0 = (a0 + math.pi) % TWO_PI - math.pi
-            a1 = a0 + da
-            if a1 <= -HALF_PI or a0 >= HALF_PI:
-                continue
-            if a0 < -HALF_PI:  # the tooth enters the lower half: a new pass
-                g_pass = rnd.lognormvariate(self._gain_mu, self._gain_sigma)
-                if rnd.random() < mat.miss_prob:
-                    g_pass *= mat.miss_gain
-                self.gain[k] = g_pass
-                self.chip_steps[k] = 0  # a fresh chip at the start of the pass
-                a0 = -HALF_PI
-            if a1 > HALF_PI:
-                a1 = HALF_PI
-            Rk = self.tooth_radius[k]
-            x_hi = cx - Rk * math.sin(a0)
-            x_lo = cx - Rk * math.sin(a1)
-            i_lo = int(math.ceil((x_lo - x0) * inv_dx))
-            i_hi = int(math.floor((x_hi - x0) * inv_dx))
-            if i_lo < 0:
-                i_lo = 0
-            if i_hi > nx - 1:
-                i_hi = nx - 1
-            area = 0.0
-            wsum = 0.0
-            R2 = Rk * Rk
-            for i in range(i_lo, i_hi + 1):
-                d = x0 + i * dx - cx
-                zt = cz - math.sqrt(R2 - d * d) if d * d < R2 else cz
-                hh = H[i] - zt
-                if hh > 0.0:
-                    H[i] = zt
-                    area += hh
-                    wsum += hh * S[i]
-            if area > 0.0:
-                self.engaged_recent[k] = 6
-                s_eff = wsum / area
-                area *= dx
-                arc = Rk * (a1 - a0)
-                chip = area / arc
-                cs = self.chip_smooth[k]
-                cs += 0.3 * (chip - cs)
-                self.chip_smooth[k] = cs
-                self.removed_volume += area * b
-                if self.chip_steps[k] <= 0:  # the chip fragment broke off: a new one of random life and size
-                    lo, hi = mat.chip_duration_s
-                    self.chip_steps[k] = max(1, int(rnd.uniform(lo, hi) / h))
-                    frag = rnd.lognormvariate(frag_mu, frag_sigma)
-                    if rnd.random() < mat.chip_rate:  # brittle breakout of a large chunk
-                        frag *= rnd.uniform(*mat.chip_amp)
-                    self.chip_factor[k] = frag
-                ce = cs if cs > 2e-6 else 2e-6
-                ft = s_eff * b * (kc * chip * (ce * lace * 1e3) ** (-mc) + kte / lace)
-            elif self.engaged_recent[k] > 0:
-                self.engaged_recent[k] -= 1
-                s_eff = self.strength_at(cx)
-                ft = s_eff * b * kte / lace
-            else:
-                continue
-            if self.chip_steps[k] > 0:
-                self.chip_steps[k] -= 1
-                ft *= self.chip_factor[k]
-            ft *= self.gain[k]
-            cap = fcap * s_eff if s_eff > 0.0 else fcap
-            ft = cap * math.tanh(ft / cap)
-            am = 0.5 * (a0 + a1)
-            ca = math.cos(am)
-            sa = math.sin(am)
-            fr = kr * ft
-            fxk = ft * ca + fr * sa
-            fzk = -ft * sa + fr * ca
-            fyk = ka * ft * self.tooth_lean[k]
-            rx = -Rk * sa
-            rz = -Rk * ca
-            ry = self.tooth_y[k]
-            fx += fxk
-            fy += fyk
-            fz += fzk
-            mx += ry * fzk - rz * fyk
-            my += rz * fxk - rx * fzk
-            mz += rx * fyk - ry * fxk
-        # elastic contact of the drum body with uncut material (rare: too fast a plunge or feed)
-        fex, fez = self._body_contact(body_cx, body_cz)
-        fx += fex
-        fz += fez
-        # pick-holder / crushed-zone compliance: critically damped 2nd-order low-pass (two equal 1st-order stages)
-        alpha = h / (h + 1.0 / (TWO_PI * mat.contact_filter_hz * 1.554))
-        l1 = self._lp1
-        l2 = self._lp2
-        raw = (fx, fy, fz, mx, my, mz)
-        for j in range(6):
-            l1[j] += alpha * (raw[j] - l1[j])
-            l2[j] += alpha * (l1[j] - l2[j])
-        self.wrench = (l2[0], l2[1], l2[2], l2[3], l2[4], l2[5])
-        return self.wrench
-
-    def strength_at(self, x: float) -> float:
-        """Block strength factor at ``x`` [m] (nearest column; 0 off the block)."""
-        i = int((x - self.x0) / self.dx)
-        if 0 <= i < self.nx:
-            return self.strength[i]
-        return 0.0
-
-    _BODY_ANGLES = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25)
-
-    def _body_contact(self, cx: float, cz: float) -> tuple[float, float]:
-        """Penalty force [N] (x, z) of the drum body on material above its circle, sampled at a few angles."""
-        Rb = self.tool.radius - self.tool.protrusion
-        k = self.material.contact_stiffness * self.tool.width * Rb * 0.25
-        fx = fz = 0.0
-        for a in self._BODY_ANGLES:
-            x = cx - Rb * math.sin(a)
-            i = int((x - self.x0) / self.dx)
-            if 0 <= i < self.nx:
-                pen = self.height[i] - (cz - Rb * math.cos(a))
-                if pen > 0.0:
-                    f = k * pen * self.strength[i]
-                    fx += f * math.sin(a)
-                    fz += f * math.cos(a)
-        return fx, fz
-
-
-def _drum_path(n, seed):
-    """A plunge + traverse drum-centre path (x, z) [m] through the block top at 0.12 m, with arm vibration."""
-    rng = np.random.default_rng(seed)
-    k = np.arange(n)
-    x = 1.0 - 1.5e-3 * k * 1e-3 + 2e-5 * rng.standard_normal(n)
-    z = 0.12 + 0.075 + 0.002 - np.minimum(k * 1e-3 * 0.01, 0.014) + 2e-5 * rng.standard_normal(n)
-    return x, z
-
-
-@pytest.mark.parametrize("chip_rate", [0.0, 0.2])
-def test_grinding_kernel_matches_the_python_reference(chip_rate):
-    mat = MaterialParams(chip_rate=chip_rate, strength_scale=2.0)
-    g = GrindingModel(0.6, 0.5, 0.12, 0.1)
-    g.reset(mat, ToolParams(), seed=3, precut=(1.08, 1.0, 0.12 - 0.01 + 0.075))
-    ref = _ReferenceGrinding(g)
-    x, z = _drum_path(3000, 0)
-    got = np.array([g.step(a, 0.0, b, 1e-3) for a, b in zip(x, z, strict=True)])
-    want = np.array([ref.step(a, 0.0, b, 1e-3) for a, b in zip(x, z, strict=True)])
-    assert np.abs(want[:, 0]).max() > 10.0  # it cut
-    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)
-    np.testing.assert_allclose(g.height, ref.height, rtol=0, atol=1e-15)
-    assert g.removed_volume == pytest.approx(ref.removed_volume, rel=1e-12)
-    np.testing.assert_allclose(g.gain, ref.gain, rtol=1e-12)
-    # same position in the random stream (the model's buffer may have been refilled, shifting its cursor)
-    cur = int(g._gs[K.GS_RCURSOR])
-    assert g._rbuf[cur - 1] == ref.rand._values[ref.rand._i - 1]
-    assert g._rbuf[cur] == ref.rand._values[ref.rand._i]
-    assert ref.rand._i > 3000  # one drum-speed draw per step + the per-pass draws
-    if chip_rate > 0:
-        assert ref.rand._i > 50  # chipping draws exercised
-
-
-def test_grinding_random_buffer_refills_in_stream_order():
-    g = GrindingModel(0.6, 0.5, 0.12, 0.1)
-    g.reset(MaterialParams(chip_rate=1.0), ToolParams(), seed=5, precut=(1.08, 1.0, 0.12 - 0.01 + 0.075))
-    twin = random.Random()
-    twin.setstate(g.rand.getstate())
-    first = g._rbuf.copy()
-    g._gs[K.GS_RCURSOR] = 4000.0
-    g.ensure_randoms()
-    np.testing.assert_array_equal(g._rbuf[:96], first[4000:])
-    np.testing.assert_array_equal(g._rbuf[96:], [twin.random() for _ in range(4000)])
-
-
-def test_hydraulic_kernel_matches_the_python_actuator():
-    rng = np.random.default_rng(1)
-    acts = [HydraulicActuator(p) for p in default_actuator_params()]
-    for a, q in zip(acts, (-0.9, 1.5, -0.6), strict=True):
-        a.set_equilibrium(q, 800.0, 5e6)
-    hp, hs = pack_actuators(acts)
-    ref = [HydraulicActuator(p) for p in default_actuator_params()]
-    for a, r in zip(acts, ref, strict=True):
-        r.pressure_a, r.pressure_b, r.spool = a.pressure_a, a.pressure_b, a.spool
-    for _ in range(2000):
-        for j, (r, q0) in enumerate(zip(ref, (-0.9, 1.5, -0.6), strict=True)):
-            u, q, qd, ps = rng.uniform(-1, 1), q0 + rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.5), 18e6
-            tau = K.hydraulic_step(hp[j], hs[j], u, q, qd, ps, 1e-3)
-            assert tau == pytest.approx(r.step(u, q, qd, ps, 1e-3), rel=1e-12, abs=1e-9)
-            assert K.seal_friction(hp[j], hs[j], q, qd) == pytest.approx(r.seal_friction_torque(q, qd), rel=1e-12)
-    unpack_actuators(hs, acts)
-    for a, r in zip(acts, ref, strict=True):
-        assert a.pressure_a == pytest.approx(r.pressure_a, rel=1e-12)
-        assert a.pressure_b == pytest.approx(r.pressure_b, rel=1e-12)
-        assert a.spool == pytest.approx(r.spool, rel=1e-12)
-
-
-def test_sensor_read_equals_the_three_methods():
-    a = SensorSuite(SensorParams(), np.random.default_rng(9))
-    b = SensorSuite(SensorParams(), np.random.default_rng(9))
-    rng = np.random.default_rng(0)
-    for _ in range(250):  # crosses the pre-drawn block boundary
-        q, dp, ft = rng.normal(size=6), rng.normal(size=6) * 1e6, rng.normal(size=6) * 50
-        qa, dpa, fta = a.read(q, dp, ft, 0.01)
-        np.testing.assert_array_equal(qa, b.encoders(q))
-        np.testing.assert_array_equal(dpa, b.pressures(dp))
-        np.testing.assert_array_equal(fta, b.force_torque(ft, 0.01))
-    # and the block draws are the one-call-at-a-time draws of the original code
-    b = SensorSuite(SensorParams(), np.random.default_rng(9))
-    c = SensorSuite(SensorParams(), np.random.default_rng(9))
-    p = c.params
-    for _ in range(3):
-        noisy = np.zeros(6) + c.dp_offset + c.rng.normal(0.0, p.dp_noise_std, 6)
-        np.testing.assert_array_equal(np.round(noisy / p.dp_lsb) * p.dp_lsb, b.pressures(np.zeros(6)))
-        c.ft_drift += c.rng.normal(0.0, p.ft_drift_frac_per_sqrt_s * math.sqrt(0.01), 6) * c.ft_fs
-        want = np.zeros(6) + c.ft_bias + c.ft_drift + c.rng.normal(0.0, p.ft_noise_frac, 6) * c.ft_fs
-        np.testing.assert_array_equal(want, b.force_torque(np.zeros(6), 0.01))
-
-
-def test_sensor_read_equals_pressures_with_lines_and_ripple():
-    """The compiled Δp chain (per-joint lines, aliased ripple) is the Python reference, reading for reading."""
-    prm = SensorParams(line_hz=(4.0, 5.5, 7.0, 8.5, 10.0, 0.0), line_zeta=(0.5, 0.6, 0.7, 0.8, 0.9, 0.7),
-                       ripple_pa=8.0e3, ripple_hz=230.0)
-    a = SensorSuite(prm, np.random.default_rng(4))
-    b = SensorSuite(prm, np.random.default_rng(4))
-    rng = np.random.default_rng(1)
-    dp = rng.normal(size=6) * 1e6
-    for _ in range(300):
-        dp = dp + rng.normal(size=6) * 2e5
-        q, ft = rng.normal(size=6), rng.normal(size=6) * 50
-        qa, dpa, fta = a.read(q, dp, ft, 0.01)
-        np.testing.assert_array_equal(qa, b.encoders(q))
-        np.testing.assert_array_equal(dpa, b.pressures(dp, 0.01))
-        np.testing.assert_array_equal(fta, b.force_torque(ft, 0.01))
-    np.testing.assert_array_equal(a.line_state, b.line_state)
-    assert not np.allclose(a.line_state[:5, 1], 0.0)  # the lines are live (non-zero rate state)
-
-
-def _reference_valve(sim, v, q, qd, qref, active):
-    """The original numpy tool_velocity_to_valve arithmetic."""
-    from fdn_env.arm_model import planar_jacobian
-
-    cfg = sim.config
-    if not active:
-        qref = q.copy()
-    jac = planar_jacobian(sim.geometry, q[0], q[1], q[2])
-    target = np.array([v[0], v[1], 0.0])
-    qd_des = jac.T @ np.linalg.solve(jac @ jac.T + cfg.ik_damping**2 * np.eye(3), target)
-    limit = 0.8 * np.abs(sim._valve_gain) * (1.0 - sim._db_comp)
-    over = float(np.max(np.abs(qd_des) / limit))
-    if over > 1.0:
-        qd_des = qd_des / over
-    qref = qref + qd_des * sim.dt
-    err = np.clip(qref - q, -cfg.max_ref_error, cfg.max_ref_error)
-    gain = sim._valve_gain
-    u = qd_des / gain + cfg.position_gain * err / gain + cfg.velocity_gain * (qd_des - qd) / gain
-    db = sim._db_comp
-    u = np.where(np.abs(u) > 1e-4, np.sign(u) * db + u * (1.0 - db), 0.0)
-    return np.clip(u, -1.0, 1.0), q + err
-
-
-def test_valve_mapping_kernel_matches_the_numpy_reference():
-    sim = GrindingSimulator()
-    sim.reset(0, "soft", {"start": "above", "seconds": 10})
-    rng = np.random.default_rng(2)
-    for k in range(200):
-        v = rng.uniform(-1e-2, 1e-2, 2)
-        q = sim.data.qpos[1:4].copy()
-        qd = sim.data.qvel[1:4].copy()
-        want, qref = _reference_valve(sim, v, q, qd, sim._qref.copy(), sim._ik_active)
-        got = sim.tool_velocity_to_valve(v)
-        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(sim._qref, qref, rtol=1e-12)
-        if k % 3 == 0:
-            sim.step(got)
-
-
+# ---------------------------------------------------------------------------------------------- tick plumbing
 def _trajectory(sim, seed, n):
     s = sim.reset(seed, "stiff", {"start": "slot", "seconds": 20})
     rows = [s.ft_raw]
@@ -408,35 +72,309 @@ print(h.hexdigest())
 
 
 def test_same_seed_is_bitwise_identical_across_processes():
-    out = [subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, check=True).stdout.strip()
-           for _ in range(2)]
-    assert out[0] == out[1] and len(out[0]) == 64
+    """A fresh process gives the bit pattern this (already warm) process gives for the same seed."""
+    child = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, check=True).stdout.strip()
+    here = GrindingSimulator()
+    here.reset(7, "soft", {"start": "slot", "seconds": 20})
+    h = hashlib.sha256()
+    for _ in range(200):
+        s = here.step(here.tool_velocity_to_valve(np.array([-1.5e-3, 0.0])))
+        for a in (s.q, s.dp, s.ft_raw, s.wrench_true_base, s.qvel):
+            h.update(a.tobytes())
+    assert len(child) == 64 and child == h.hexdigest()
 
 
-def test_drum_speed_fluctuates_and_droops_under_load():
-    """The hydraulic drum motor: OU speed fluctuation of about ``speed_cov``, and slip proportional to the torque."""
+def test_packed_actuator_state_round_trips():
+    """pack_actuators stacks J2–J4 rows in order (copies); stepping a packed row and unpacking updates exactly that
+    actuator's state, as stepping the actuator object itself does."""
+    acts = [HydraulicActuator(p) for p in default_actuator_params()]
+    twins = [HydraulicActuator(p) for p in default_actuator_params()]
+    qs = (-0.9, 1.5, -0.6)
+    for a, t, q in zip(acts, twins, qs, strict=True):
+        a.set_equilibrium(q, 300.0, 5e6)
+        t.set_equilibrium(q, 300.0, 5e6)
+    hp, hs = pack_actuators(acts)
+    assert hp.shape == (3, K.HP_N) and hs.shape == (3, K.HS_N)
+    for j, a in enumerate(acts):
+        np.testing.assert_array_equal(hp[j], a.row)
+        np.testing.assert_array_equal(hs[j], a.state)
+    before = [a.state.copy() for a in acts]
+    for _ in range(50):
+        for j, (t, q) in enumerate(zip(twins, qs, strict=True)):
+            K.hydraulic_step(hp[j], hs[j], 0.5, q, 0.01, 18e6, 1e-3)
+            t.step(0.5, q, 0.01, 18e6, 1e-3)
+    for a, b in zip(acts, before, strict=True):
+        np.testing.assert_array_equal(a.state, b)  # packing copied: the objects did not move yet
+    unpack_actuators(hs, acts)
+    for a, t in zip(acts, twins, strict=True):
+        np.testing.assert_array_equal(a.state, t.state)
+        assert a.pressure_a != 5e6  # it did move
+
+
+def test_simulator_actuators_carry_the_ticked_state(sim):
+    """After a tick the simulator's actuator objects hold the packed state the kernel advanced."""
+    sim.reset(2, "soft", FREE_AIR)
+    for _ in range(20):
+        sim.step(np.array([0.3, -0.2, 0.1]))
+    for j, a in enumerate(sim.actuators):
+        np.testing.assert_array_equal(a.state, sim._hs[j])
+
+
+# ---------------------------------------------------------------------------------------------- sensor chain
+@pytest.mark.parametrize("physics_hz", [1000.0, 2000.0, 10000.0])
+def test_decimation_filter_attenuates_above_50hz_and_is_flat_below_30hz(physics_hz):
+    """The logger's anti-alias IIR: ≥ 40 dB of attenuation from 50 Hz (the 100 Hz logger's Nyquist frequency) to the
+    physics Nyquist, < 1 dB ripple below 30 Hz and unit gain at DC (the static calibration of every logged channel),
+    whatever the physics rate."""
+    sos = decimation_filter(physics_hz)
+    f = np.concatenate([[0.0], np.linspace(0.1, 30.0, 300), np.linspace(50.0, 0.5 * physics_hz, 4000)])
+    _, resp = sosfreqz(sos, worN=f, fs=physics_hz)
+    db = 20.0 * np.log10(np.maximum(np.abs(resp), 1e-300))
+    assert abs(db[0]) < 1e-6
+    passband = db[f <= 30.0]
+    assert passband.max() - passband.min() < 1.0 and passband.max() < 1e-6
+    assert db[f >= 50.0].max() <= -40.0
+    with pytest.raises(ValueError, match="Nyquist"):
+        decimation_filter(80.0)
+
+
+def _substep_post_run(sim, sensordata, dp_true, xdp0=None, zf=None):
+    """Run the tick's post-step sensor kernel over ``len(sensordata)`` physics steps of ``sim`` (copies of its packed
+    state): F/T channel 0 gets ``sensordata[k]``, J2's chamber Δp is ``dp_true[k]``. Returns (filtered F/T channel 0,
+    J2 transducer output, filtered J2 Δp) per step."""
+    ss = sim._ss.copy()
+    hs = sim._hs.copy()
+    gs = sim.grinding._gs.copy()
+    sos = sim.decimator.sos
+    zf = np.zeros_like(sim.decimator.state) if zf is None else zf
+    xdp = np.zeros(3) if xdp0 is None else xdp0
+    sd = np.zeros(sim.data.sensordata.shape[0])
+    act_force = np.zeros(sim.data.actuator_force.shape[0])
+    out = np.zeros(K.OUT_N)
+    rows = []
+    for k, (x, dp) in enumerate(zip(sensordata, dp_true, strict=True)):
+        sd[0] = x
+        hs[0, K.HS_PA], hs[0, K.HS_PB] = dp, 0.0
+        K.substep_post(k, sim.n_sub, ss, hs, gs, sd, act_force, sos, zf, xdp, out)
+        rows.append((out[K.OUT_Y], xdp[0], out[K.OUT_Y + 6]))
+    return np.array(rows)
+
+
+def test_tick_sensor_chain_equals_scipy_filters(sim):
+    """The tick's 1 kHz sensor chain is a biquad cascade (= scipy.signal.sosfilt) and, for Δp, a first-order lag in
+    front of it (= scipy.signal.lfilter of the same lag)."""
+    sim.reset(1, "soft", FREE_AIR)
+    rng = np.random.default_rng(3)
+    n = 600
+    x = rng.normal(size=n) * 100.0
+    dp = 5e6 + np.cumsum(rng.normal(size=n)) * 1e4
+    got = _substep_post_run(sim, x, dp)
+    sos = sim.decimator.sos
+    np.testing.assert_allclose(got[:, 0], sosfilt(sos, x), rtol=1e-10, atol=1e-10)
+    alpha = sim._ss[K.SS_DP_ALPHA]
+    lag = lfilter([alpha], [1.0, alpha - 1.0], dp)
+    np.testing.assert_allclose(got[:, 1], lag, rtol=1e-12)
+    np.testing.assert_allclose(got[:, 2], sosfilt(sos, lag), rtol=1e-10)
+
+
+def test_settled_decimator_holds_a_constant_input(sim):
+    """Decimator.settle puts the filter in its DC steady state: a constant input then comes out unchanged."""
+    sim.reset(1, "soft", FREE_AIR)
+    dec = Decimator(18, 1.0 / sim.config.physics_dt)
+    values = np.linspace(-300.0, 7e6, 18)
+    dec.settle(values)
+    got = _substep_post_run(sim, np.full(200, values[0]), np.full(200, values[6]), xdp0=np.full(3, values[6]),
+                            zf=dec.state)
+    np.testing.assert_allclose(got[:, 0], values[0], rtol=1e-9)
+    np.testing.assert_allclose(got[:, 2], values[6], rtol=1e-9)
+
+
+@pytest.mark.parametrize("physics_dt", [1e-3, 1e-4])
+def test_dp_transducer_is_a_first_order_lag_with_the_configured_bandwidth(physics_dt):
+    """The joint-mounted Δp transducer answers a chamber Δp step as 1 − exp(−t/τ), τ = 1/(2π f_bw) with f_bw the
+    episode's SensorParams.dp_bandwidth_hz (63 % at τ), sampled exactly whatever the physics step."""
+    s = GrindingSimulator({"physics_dt": physics_dt})
+    s.reset(4, "soft", FREE_AIR)
+    f_bw = s.session_params.sensors.dp_bandwidth_hz
+    assert 200.0 <= f_bw <= 500.0
+    tau = 1.0 / (2.0 * math.pi * f_bw)
+    n = int(round(5 * tau / physics_dt)) + 1
+    got = _substep_post_run(s, np.zeros(n), np.full(n, 1e6))[:, 1] / 1e6
+    t = physics_dt * np.arange(1, n + 1)
+    np.testing.assert_allclose(got, -np.expm1(-t / tau), rtol=1e-9, atol=1e-12)
+    if physics_dt < 0.2 * tau:
+        assert np.interp(tau, t, got) == pytest.approx(1.0 - math.exp(-1.0), abs=0.01)
+
+
+def _readings(seed: int, n: int = 250, block: int | None = None, params: SensorParams | None = None):
+    suite = SensorSuite(params or SensorParams(), np.random.default_rng(seed))
+    if block is not None:
+        suite._BLOCK = block
+    rng = np.random.default_rng(0)
+    rows = []
+    for _ in range(n):  # 250 ticks of 18 normals cross the 1800-normal pre-draw block twice
+        q, dp, ft = rng.normal(size=6), rng.normal(size=6) * 1e6, rng.normal(size=6) * 50
+        rows.append(np.concatenate(suite.read(q, dp, ft, 0.01)))
+    return np.array(rows), suite
+
+
+def test_sensor_readings_are_deterministic_per_seed():
+    """Same seed → bitwise the same readings (whatever the size of the pre-drawn noise block); another seed → other
+    readings."""
+    a, _ = _readings(9)
+    b, _ = _readings(9)
+    c, _ = _readings(9, block=7)
+    d, _ = _readings(10)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, c)
+    assert np.mean(a[:, 6:] != d[:, 6:]) > 0.9  # Δp and F/T (quantised Δp may coincide now and then)
+
+
+def test_sensor_imperfections_have_the_configured_statistics():
+    """Encoders: quantised to 2π/counts around q + offset. Δp: multiples of the logger LSB with mean true + offset
+    and rms the white + quantisation noise. F/T (noise off): bias + a random walk of the configured increments."""
+    p = SensorParams()
+    suite = SensorSuite(replace(p, ft_noise_frac=0.0), np.random.default_rng(5))
+    n, dt = 3000, 0.01
+    q_true = np.array([0.1, -0.9, 1.5, -0.6, 0.2, -0.3])
+    dp_true = np.full(6, 5.3e6)
+    ft_true = np.array([10.0, -20.0, 300.0, 1.0, -2.0, 3.0])
+    reads = [suite.read(q_true, dp_true, ft_true, dt) for _ in range(n)]
+    q = np.array([r[0] for r in reads])
+    dp = np.array([r[1] for r in reads])
+    ft = np.array([r[2] for r in reads])
+    res = 2.0 * math.pi / p.counts_per_rev
+    assert np.all(np.abs(q - (q_true + suite.encoder_offset)) <= 0.5 * res * (1 + 1e-9))
+    np.testing.assert_allclose(dp / p.dp_lsb, np.round(dp / p.dp_lsb), atol=1e-6)
+    rms = suite.dp_noise_rms()
+    np.testing.assert_allclose(dp.mean(0), dp_true + suite.dp_offset, atol=5.0 * rms / math.sqrt(n))
+    np.testing.assert_allclose(dp.std(0), rms, rtol=0.06)
+    drift = ft - ft_true - suite.ft_bias
+    steps = np.diff(drift, axis=0) / suite.ft_fs
+    np.testing.assert_allclose(steps.std(0), p.ft_drift_frac_per_sqrt_s * math.sqrt(dt), rtol=0.06)
+    assert np.all(np.abs(suite.ft_bias) <= p.ft_bias_frac * suite.ft_fs)
+
+
+# ---------------------------------------------------------------------------------------------- valve mapping
+def _valve_at_error(sim, err: np.ndarray) -> np.ndarray:
+    """Valve commands (3,) for zero tool velocity with the joint reference ``err`` [rad] away from the joints."""
+    sim._ik_active = True
+    sim._qref[:] = sim.data.qpos[1:4] + err
+    return sim.tool_velocity_to_valve(np.zeros(2))
+
+
+def test_dead_band_inverse_is_continuous_in_the_joint_error_and_zero_at_zero_error(sim):
+    """The valve command is zero on the reference, odd, monotone and Lipschitz in the joint error (no ± dead-band
+    jump at zero error: SimConfig.deadband_blend), and past the blend band the opening it leaves after the valve's
+    dead band is the linear P demand, position_gain · error / valve gain."""
+    sim.reset(6, "soft", FREE_AIR)
+    cfg = sim.config
+    blend = cfg.deadband_blend
+    assert blend > 0.0
+    db = sim._db_comp.copy()
+    gain = sim._valve_gain.copy()
+    errors = np.linspace(-4.0 * blend, 4.0 * blend, 801)  # includes 0 exactly
+    assert errors[400] == 0.0
+    for j in range(3):
+        unit = np.zeros(3)
+        unit[j] = 1.0
+        u = np.array([_valve_at_error(sim, e * unit)[j] for e in errors])
+        assert u[400] == 0.0
+        np.testing.assert_allclose(u, -u[::-1], atol=1e-15)  # odd
+        s = math.copysign(1.0, cfg.position_gain / gain[j])
+        assert np.all(np.diff(s * u) >= 0.0)  # monotone
+        lipschitz = db[j] / blend + cfg.position_gain / abs(gain[j])
+        assert np.abs(np.diff(u)).max() <= 1.001 * lipschitz * (errors[1] - errors[0])
+        outside = np.abs(errors) >= blend
+        opening = (np.abs(u[outside]) - db[j]) / (1.0 - db[j])
+        np.testing.assert_allclose(opening, cfg.position_gain * np.abs(errors[outside]) / abs(gain[j]), rtol=1e-9)
+
+
+@pytest.mark.parametrize("v", [(-3e-3, 0.0), (0.0, 3e-3), (5e-3, -2e-3)])
+def test_valve_mapping_realises_the_requested_tool_velocity_in_free_air(sim, v):
+    """Closed loop (IK + joint P loop + valves + arm): the drum centre moves at the requested (x, z) velocity within
+    5 % after a 1 s transient, and the tool pitch stays put."""
+    sim.reset(5, "soft", FREE_AIR)
+    pos, pitch = [], []
+    for _ in range(300):
+        s = sim.step(sim.tool_velocity_to_valve(np.array(v)))
+        assert not s.contact and not s.diverged
+        pos.append(s.tool_position[[0, 2]])
+        pitch.append(s.tool_pitch)
+    vel = (pos[-1] - pos[100]) / (199 * sim.dt)
+    assert np.linalg.norm(vel - np.array(v)) < 0.05 * np.linalg.norm(v), vel
+    assert np.ptp(pitch) < 0.01
+
+
+# -------------------------------------------------------------------------------- random events, drum motor
+def test_event_draws_are_counter_based():
+    """event_uniform is a function of (seed, stream, index) only: evaluation order does not matter, other seeds and
+    streams give other numbers; uniform on (0, 1) and event_normal standard normal."""
+    idx = np.arange(-50, 4000)
+    fwd = np.array([K.event_uniform(11, 3, int(i)) for i in idx])
+    rev = np.array([K.event_uniform(11, 3, int(i)) for i in idx[::-1]])[::-1]
+    np.testing.assert_array_equal(fwd, rev)
+    assert np.all((fwd > 0.0) & (fwd < 1.0))
+    assert abs(fwd.mean() - 0.5) < 0.02 and abs(fwd.var() - 1.0 / 12.0) < 0.01
+    other_seed = np.array([K.event_uniform(12, 3, int(i)) for i in idx])
+    other_stream = np.array([K.event_uniform(11, 4, int(i)) for i in idx])
+    assert not np.any(fwd == other_seed) and not np.any(fwd == other_stream)
+    z = np.array([K.event_normal(11, 3, int(i)) for i in range(4000)])
+    assert abs(z.mean()) < 0.06 and abs(z.std() - 1.0) < 0.04
+
+
+def _drum_off_block(h: float, seconds: float, tool: ToolParams, seed: int = 1):
+    """Spin the drum off the block (no cutting) for ``seconds`` at step ``h``; returns (speed ratio at each 1 ms
+    instant (n,), model)."""
     g = GrindingModel(0.6, 0.5, 0.12, 0.1)
-    g.reset(MaterialParams(), ToolParams(speed_cov=0.04, speed_corr_s=0.3, slip=0.0), seed=1)
+    g.reset(MaterialParams(), tool, seed=seed)
+    every = int(round(1e-3 / h))
     ratios = []
-    for _ in range(20000):  # 20 s off the block (no load)
-        g.step(0.2, 0.0, 0.5, 1e-3)
-        ratios.append(g._gs[K.GS_SPEED_RATIO])
-    ratios = np.array(ratios)
-    assert 0.02 < ratios.std() < 0.07
-    assert abs(ratios.mean() - 1.0) < 0.03
-    lag = int(0.3 / 1e-3)  # correlation at one correlation time is about exp(-1)
-    r = np.corrcoef(ratios[:-lag], ratios[lag:])[0, 1]
+    for k in range(int(round(seconds / h))):
+        g.step(0.2, 0.5, h)
+        if k % every == 0:
+            ratios.append(g.speed_ratio)
+    return np.array(ratios), g
+
+
+def test_drum_speed_fluctuation_statistics_do_not_depend_on_the_physics_step():
+    """The drum motor's OU speed fluctuation (std ``speed_cov``, correlation time ``speed_corr_s``) lives on its own
+    time grid: h and h/2 give the same speed at the same instants, hence the same statistics."""
+    tool = ToolParams(speed_cov=0.04, speed_corr_s=0.3, slip=0.0)
+    a, ga = _drum_off_block(1e-3, 20.0, tool)
+    b, gb = _drum_off_block(5e-4, 20.0, tool)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)  # (the clock sums h: rounding only)
+    assert 0.02 < a.std() < 0.07
+    assert abs(a.mean() - 1.0) < 0.03
+    lag = 300  # one correlation time (samples of 1 ms): correlation about exp(-1)
+    r = np.corrcoef(a[:-lag], a[lag:])[0, 1]
     assert 0.15 < r < 0.6
-    g.reset(MaterialParams(), ToolParams(speed_cov=0.0, slip=0.04, torque_ref=40.0), seed=1)
-    g._gs[K.GS_WRENCH + 4] = -20.0  # half the reference drum torque
-    g.step(0.2, 0.0, 0.5, 1e-3)
-    assert g._gs[K.GS_SPEED_RATIO] == pytest.approx(1.0 - 0.02, abs=1e-6)
+    # the drum angle integrates the same speed: h and h/2 differ only by the quadrature (≪ one pick pitch)
+    assert abs(ga.angle - gb.angle) < 1e-3
 
 
-def test_missed_engagements_scale_the_pass_gain():
-    mat = MaterialParams(miss_prob=1.0, miss_gain=0.1, pass_cov=0.2)
+def test_pass_gains_are_the_same_random_events_for_h_and_half_h():
+    """A pick's per-pass force gain depends on (seed, pick, pass number) only: after the same physical time the
+    drum has counted the same passes and drawn the same gains at h and h/2."""
+    tool = ToolParams()
+    _, ga = _drum_off_block(1e-3, 2.0, tool, seed=8)
+    _, gb = _drum_off_block(5e-4, 2.0, tool, seed=8)
+    np.testing.assert_array_equal(ga._teeth[K.T_PASS], gb._teeth[K.T_PASS])
+    assert np.all(ga._teeth[K.T_PASS] >= 2)  # > 2 revolutions: every pick drew new passes
+    np.testing.assert_array_equal(ga.gain, gb.gain)
+    assert np.unique(ga.gain).size == ga.gain.size  # independent draws per pick
+
+
+def test_drum_speed_droops_linearly_under_load_torque():
+    """Motor droop: ω/ω_nom = 1 − slip · min(|M_y| / torque_ref, 2) for the drum torque of the last step, and the drum
+    angle advances at that speed."""
+    tool = ToolParams(speed_cov=0.0, slip=0.04, torque_ref=40.0)
     g = GrindingModel(0.6, 0.5, 0.12, 0.1)
-    g.reset(mat, ToolParams(), seed=2)
-    for _ in range(2000):  # > 3 revolutions: every tooth starts new passes
-        g.step(0.2, 0.0, 0.5, 1e-3)
-    assert np.all(g.gain < 0.3) and np.all(g.gain > 0.02)
+    for m_y in (0.0, 10.0, -20.0, 40.0, -80.0, 200.0):
+        g.reset(MaterialParams(), tool, seed=1)
+        g._gs[K.GS_WRENCH + 4] = m_y  # the drum torque the motor sees from the previous step
+        a0 = g.angle
+        g.step(0.2, 0.5, 1e-3)
+        want = 1.0 - 0.04 * min(abs(m_y) / 40.0, 2.0)
+        assert g.speed_ratio == pytest.approx(want, abs=1e-12)
+        assert g.angle - a0 == pytest.approx(g.omega * want * 1e-3, rel=1e-12)

@@ -3,15 +3,21 @@
 from __future__ import annotations
 
 import math
+import pickle
 
 import mujoco
 import numpy as np
 import pytest
 
+from fdn_env import kernels as _k
 from fdn_env.arm_model import ArmGeometry, build_model, planar_forward, planar_inverse, planar_jacobian
-from fdn_env.sensors import Decimator, SensorParams, SensorSuite, fir_taps, line_coefficients
+from fdn_env.sensors import Decimator, SensorSuite
 from fdn_env.sessions import sample_session
 from fdn_env.sim import GrindingSimulator, SimConfig
+
+N_ARM = 6  # arm joints J1..J6; the tool mount's six joints follow in qpos/qvel
+MOUNT = ("mount_x", "mount_y", "mount_z", "mount_rx", "mount_ry", "mount_rz")
+SLOT = {"seconds": 10, "start": "slot"}
 
 
 @pytest.fixture(scope="module")
@@ -19,14 +25,36 @@ def sim():
     return GrindingSimulator()
 
 
+# ------------------------------------------------------------------------------------------------ model
 def test_model_options_and_structure():
     m = build_model()
     assert m.opt.timestep == pytest.approx(0.001)
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    assert m.njnt == 6 and m.nu == 3
+    assert m.njnt == m.nq == m.nv == 12 and m.nu == 3
+    assert [m.joint(i).name for i in range(m.njnt)] == ["J1", "J2", "J3", "J4", "J5", "J6", *MOUNT]
     assert np.all(m.geom_contype == 0) and np.all(m.geom_conaffinity == 0)  # no MuJoCo cutting contacts
     # joint ranges are in radians (compiler angle="radian")
     assert m.jnt_range[m.joint("J2").id][1] == pytest.approx(1.2)
+    # a rigid mount (mount_hz = 0) leaves the six arm joints only
+    assert build_model(ArmGeometry(mount_hz=0.0)).nq == N_ARM
+
+
+def test_tool_mount_joints_have_the_documented_frequency_and_damping():
+    """Each mount joint, alone, is a spring-damper on the grinder's own inertia about that joint (mass matrix):
+    sqrt(k / M_ii) = 2π mount_hz (rot_hz for the hinges) and c / (2 sqrt(k M_ii)) = mount_zeta."""
+    g = ArmGeometry(mount_hz=12.0, mount_rot_hz=8.0, mount_zeta=0.15)
+    m = build_model(g)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    for name in MOUNT:
+        j = m.joint(name).id
+        dof = m.jnt_dofadr[j]
+        k, c, inertia = m.jnt_stiffness[j], m.dof_damping[dof], full[dof, dof]
+        hz = g.mount_hz if name in MOUNT[:3] else g.mount_rot_hz
+        assert math.sqrt(k / inertia) / (2 * math.pi) == pytest.approx(hz, rel=1e-4), name
+        assert c / (2 * math.sqrt(k * inertia)) == pytest.approx(g.mount_zeta, rel=1e-4), name
 
 
 def test_planar_kinematics_match_mujoco():
@@ -34,7 +62,7 @@ def test_planar_kinematics_match_mujoco():
     m = build_model(geom)
     d = mujoco.MjData(m)
     q = (-0.9, 1.5, -0.55)
-    d.qpos[1:4] = q
+    d.qpos[1:4] = q  # tool mount undeflected (qpos[6:] = 0)
     mujoco.mj_forward(m, d)
     x, z, pitch = planar_forward(geom, *q)
     np.testing.assert_allclose(d.site("drum_center").xpos, [x, 0.0, z], atol=1e-9)
@@ -69,8 +97,9 @@ def test_xfrc_wrench_is_seen_by_the_ft_sensor_with_the_documented_sign():
         d.xfrc_applied[gid, 3:] = torque
         qf = np.zeros(m.nv)
         mujoco.mj_applyFT(m, d, force, torque, d.xipos[gid], gid, qf)
-        d.qfrc_applied[:] = d.qfrc_bias - qf  # static: no acceleration
+        d.qfrc_applied[:] = d.qfrc_bias - qf  # static (arm and mount joints): no acceleration
         mujoco.mj_forward(m, d)
+        assert np.abs(d.qacc).max() < 1e-6
         rot = d.site_xmat[ft].reshape(3, 3)
         return rot @ d.sensordata[:3], rot @ d.sensordata[3:], p - d.site_xpos[ft]
 
@@ -82,29 +111,111 @@ def test_xfrc_wrench_is_seen_by_the_ft_sensor_with_the_documented_sign():
     np.testing.assert_allclose(m1 - m0, -np.cross(r, force), atol=1e-6)
 
 
-def test_reset_is_deterministic_and_restores_the_block(sim):
-    def run(seed):
+def test_shipped_mjcf_asset_matches_the_generator():
+    from fdn_env.arm_model import _ASSET_HEADER, build_mjcf, default_asset_path
+
+    text = default_asset_path().read_text()
+    assert text == _ASSET_HEADER + build_mjcf()
+    m = mujoco.MjModel.from_xml_path(str(default_asset_path()))
+    assert m.nq == 12 and m.nsensor == 2
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="unknown"):
+        SimConfig.from_any({"bogus": 1})
+    with pytest.raises(ValueError, match="multiple"):
+        SimConfig.from_any({"physics_dt": 0.003})
+    with pytest.raises(ValueError, match="session"):
+        GrindingSimulator().reset(0, "medium")
+
+
+# ------------------------------------------------------------------------------------------------ reset
+def test_reset_settles_the_mount_at_its_static_deflection_with_the_drum_where_the_plan_says():
+    """Before any hydraulic motion (no pre-roll) the reset state is a static balance: the mount's vertical spring
+    carries the grinder's weight (k δ = m g), nothing moves, and the deflected drum sits where the slot plan puts it
+    (just above the slot floor, not on it)."""
+    sim0 = GrindingSimulator({"preroll_s": 0.0})
+    m, d = sim0.model, sim0.data
+    for seed in (0, 3):
+        s = sim0.reset(seed, "soft", SLOT)
+        sp = sim0.session_params
+        z = m.joint("mount_z").id
+        weight = m.body_mass[m.body("grinder").id] * -m.opt.gravity[2]
+        assert abs(s.tool_pitch) < 1e-9  # tool vertical: the slide mount_z carries the whole weight
+        assert -m.jnt_stiffness[z] * d.qpos[m.jnt_qposadr[z]] == pytest.approx(weight, rel=1e-3)
+        assert np.all(d.qvel == 0.0)
+        top = sim0.surface_height
+        assert s.tool_position[0] == pytest.approx(sp.plan.x_start, abs=1e-5)
+        depth = top - (s.tool_position[2] - sp.tool.radius)  # drum bottom below the block's original surface
+        assert sp.plan.d_z - 0.5e-3 < depth < sp.plan.d_z
+        assert 0.0 < _k.surface_clearance(sim0.grinding._gp, sim0.grinding.height, s.tool_position[0],
+                                          s.tool_position[2]) < 1e-3
+        assert not s.contact
+        # and it stays put: a mount released undeflected would fall ~g t² / 2 (0.5 mm in 10 ms), ~0.1 m/s
+        for _ in range(2):
+            x = sim0.step(sim0.tool_velocity_to_valve(np.zeros(2)))
+        assert np.abs(d.qvel[N_ARM:]).max() < 5e-3
+        assert abs(x.tool_position[2] - s.tool_position[2]) < 50e-6
+
+
+@pytest.mark.parametrize("seed", [1, 6])
+def test_slot_start_does_not_drop_the_drum_during_preroll_or_the_static_phase(sim, seed):
+    """With the default pre-roll, the slot is not cut before t = 0 (the height map equals the one of a reset without
+    pre-roll), the mount has settled, and holding still through the static phase never touches the block."""
+    sim0 = GrindingSimulator({"preroll_s": 0.0})
+    s0 = sim0.reset(seed, "stiff", SLOT)
+    s = sim.reset(seed, "stiff", SLOT)
+    np.testing.assert_array_equal(sim.block_height_map(), sim0.block_height_map())
+    assert np.abs(sim.data.qvel[N_ARM:]).max() < 5e-3  # mount at rest (m/s, rad/s; what is left is the arm's creep)
+    # an unsettled mount would put the drum g / ω² ≈ 2.5 mm low; the arm's hold loop may creep by ~1 mm
+    assert s.tool_position[2] > s0.tool_position[2] - 0.1e-3
+    np.testing.assert_allclose(s.tool_position, s0.tool_position, atol=1.5e-3)
+    n_static = int(round(sim.session_params.plan.static_s / sim.dt))
+    assert n_static >= 100
+    for _ in range(n_static):
+        x = sim.step(sim.tool_velocity_to_valve(np.zeros(2)))
+        assert not x.contact and x.removed_volume == 0.0
+        assert np.all(x.wrench_true_base == 0.0)
+        assert x.tool_position[2] > s0.tool_position[2] - 0.1e-3
+
+
+def test_reset_is_deterministic_restores_the_block_and_a_pickled_copy_continues_identically(sim):
+    v = np.array([-1.5e-3, 0.0])
+    fields = ("q", "qvel", "dp", "ft_raw", "wrench_true_base", "tool_position", "sensor_rotation", "valve")
+
+    def run(seed, n=400, copy_at=None):
         s = sim.reset(seed, "soft", {"seconds": 10})
         pristine = sim.block_height_map()
-        out = [s]
-        v = np.array([-1.5e-3, 0.0])
-        for _ in range(400):
+        out, clone = [s], None
+        for k in range(n):
+            if k == copy_at:
+                clone = pickle.loads(pickle.dumps(sim))
             out.append(sim.step(sim.tool_velocity_to_valve(v)))
-        return pristine, out
+        return pristine, out, clone
 
-    p1, a = run(11)
+    p1, a, clone = run(11, copy_at=200)
     assert a[-1].removed_volume > 0  # it cut
     assert not np.array_equal(sim.block_height_map(), p1)
-    p2, b = run(11)
+    p2, b, _ = run(11)
     np.testing.assert_array_equal(p1, p2)
-    for sa, sb in zip(a, b, strict=True):
-        for name in ("q", "dp", "ft_raw", "wrench_true_base", "tool_position", "sensor_rotation"):
+
+    def same(sa, sb):
+        for name in fields:
             np.testing.assert_array_equal(getattr(sa, name), getattr(sb, name))
-    _, c = run(12)
+        assert (sa.t, sa.contact, sa.removed_volume, sa.depth) == (sb.t, sb.contact, sb.removed_volume, sb.depth)
+
+    for sa, sb in zip(a, b, strict=True):
+        same(sa, sb)
+    # the copy taken mid-cut (mount, hydraulics, decimator, sensor random stream) continues the episode bitwise
+    assert any(x.contact for x in a[150:201])
+    for k in range(200, 400):
+        same(clone.step(clone.tool_velocity_to_valve(v)), a[k + 1])
+    _, c, _ = run(12)
     assert not np.array_equal(a[-1].ft_raw, c[-1].ft_raw)
 
 
-def test_step_returns_fresh_arrays_and_validates_actions(sim):
+# ------------------------------------------------------------------------------------------------ stepping
+def test_step_returns_fresh_arrays_of_the_documented_shapes_and_validates_actions(sim):
     s0 = sim.reset(0, "stiff", {"seconds": 10})
     s1 = sim.step(np.zeros(3))
     assert s1.q is not s0.q and not np.shares_memory(s1.qvel, sim.data.qvel)
@@ -119,19 +230,34 @@ def test_step_returns_fresh_arrays_and_validates_actions(sim):
     with pytest.raises(ValueError):
         sim.tool_velocity_to_valve(np.array([np.inf, 0.0]))
     for s in (s0, s1, big):
-        assert s.q.shape == (6,) and s.dp.shape == (6,) and s.ft_raw.shape == (6,)
-        assert s.sensor_rotation.shape == (3, 3) and s.wrench_true_base.shape == (6,)
+        for name in ("q", "qvel", "dp", "ft_raw", "wrench_true_base"):
+            assert getattr(s, name).shape == (6,) and getattr(s, name).dtype == np.float64, name
+        assert s.sensor_rotation.shape == (3, 3) and s.sensor_position.shape == (3,)
+        assert s.tool_position.shape == (3,) and s.valve.shape == (3,)
+    # q / qvel are the arm's joints (not the mount's): encoder readings of J1..J6, their true rates
+    np.testing.assert_allclose(big.q - sim.sensors.encoder_offset, sim.data.qpos[:N_ARM], atol=sim.sensors.encoder_res)
+    np.testing.assert_array_equal(big.qvel, sim.data.qvel[:N_ARM])
+    assert big.tool_pitch == pytest.approx(sim.data.qpos[1:4].sum())
+    np.testing.assert_array_equal(big.tool_position, sim.data.site("drum_center").xpos)
 
 
 def test_tool_velocity_mapping_moves_the_drum_as_commanded(sim):
     sim.reset(2, "soft", {"start": "above", "seconds": 30})
     for v in (np.array([-2e-3, 0.0]), np.array([0.0, 2e-3])):
         x0 = sim.tool_pose_planar()
+        p0 = sim.data.site("drum_center").xpos.copy()
         for _ in range(300):
             sim.step(sim.tool_velocity_to_valve(v))
         x1 = sim.tool_pose_planar()
         moved = np.array([x1[0] - x0[0], x1[1] - x0[1]])
-        np.testing.assert_allclose(moved, v * 3.0, atol=0.6e-3)
+        # the real (mount-deflected) drum follows the rigid kinematics of the joints at constant speed
+        p1 = sim.data.site("drum_center").xpos
+        np.testing.assert_allclose(p1[[0, 2]] - p0[[0, 2]], moved, atol=0.2e-3)
+        # within the servo's precision: the dead-band inverse blends in over SimConfig.deadband_blend of joint error
+        # (the dead zone a dead-band valve servo keeps); three joints' zones add up over their lever arms at the drum
+        g = sim.geometry
+        precision = sim.config.deadband_blend * (g.upper_arm + g.forearm + g.tool_length)
+        np.testing.assert_allclose(moved, v * 3.0, atol=precision)
         assert abs(x1[2]) < 5e-3  # pitch held
 
 
@@ -141,7 +267,7 @@ def test_contact_is_felt_by_ft_pressures_and_truth(sim):
     dp0 = s.dp.copy()
     steps = [sim.step(sim.tool_velocity_to_valve(np.array([-0.45e-3, 0.0]))) for _ in range(900)]
     contact = np.array([x.contact for x in steps])
-    assert contact[-300:].mean() > 0.6  # tooth kicks lift the drum off now and then
+    assert contact[-300:].mean() > 0.6  # pick kicks lift the drum off now and then
     truth = np.array([x.wrench_true_base for x in steps[-300:]])
     ft = np.array([x.sensor_rotation @ x.ft_raw[:3] for x in steps[-300:]])
     ft0 = s.sensor_rotation @ s.ft_raw[:3]
@@ -154,7 +280,8 @@ def test_contact_is_felt_by_ft_pressures_and_truth(sim):
     assert steps[-1].depth > 0.01 and steps[-1].removed_volume > 1e-7
 
 
-def test_divergence_is_detected_and_never_returns_nan(sim):
+def test_divergence_is_detected_and_never_returns_nan(sim, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its instability warning to ./MUJOCO_LOG.TXT
     sim.reset(1, "soft", {"seconds": 10})
     sim.step(np.zeros(3))
     sim.data.qvel[2] = 1e3  # an absurd state
@@ -166,86 +293,106 @@ def test_divergence_is_detected_and_never_returns_nan(sim):
     assert s2.diverged and s2.t == s.t
 
 
-def test_sensor_models():
-    taps = fir_taps(20, 40.0, 1000.0)
-    assert taps.sum() == pytest.approx(1.0)
-    dec = Decimator(10, 2, 40.0, 1000.0)
-    dec.fill([3.0, -1.0])
-    np.testing.assert_allclose(dec.output(), [3.0, -1.0])
-    # a 200 Hz component is strongly attenuated, 5 Hz passes
-    t = np.arange(2000) * 1e-3
-    for f, lo, hi in ((5.0, 0.95, 1.05), (200.0, 0.0, 0.05)):
-        x = np.sin(2 * math.pi * f * t)
-        y = np.convolve(x, taps[::-1], mode="valid")
-        assert lo <= np.abs(y[100:]).max() <= hi
+# ------------------------------------------------------------------------------------------------ sensors
+def _logger(ss: np.ndarray, n_sub: int, ft_x: np.ndarray, chamber_dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Run physics-rate signals through the simulator's per-step sensor path (:func:`kernels.substep_post`, with
+    the simulator's ``ss``): ``ft_x`` (n,) into the F/T x channel, ``chamber_dp`` (n,) as J2's chamber Δp; returns
+    what the logger samples once per tick: (F/T x (n // n_sub,), J2 transducer Δp (n // n_sub,))."""
+    dec = Decimator(18, 1.0 / ss[_k.SS_H])
+    ss = ss.copy()
+    hs, gs = np.zeros((3, _k.HS_N)), np.zeros(_k.GS_N)
+    sensordata, act, xdp, out = np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(_k.OUT_N)
+    ft, dp = [], []
+    for i in range(ft_x.shape[0]):
+        sensordata[0] = ft_x[i]
+        hs[0, _k.HS_PA] = chamber_dp[i]
+        _k.substep_post(i % n_sub, n_sub, ss, hs, gs, sensordata, act, dec.sos, dec.state, xdp, out)
+        if (i + 1) % n_sub == 0:
+            ft.append(out[_k.OUT_Y])
+            dp.append(out[_k.OUT_Y + 6])
+    return np.array(ft), np.array(dp)
 
 
-def test_config_validation():
-    with pytest.raises(ValueError, match="unknown"):
-        SimConfig.from_any({"bogus": 1})
-    with pytest.raises(ValueError, match="multiple"):
-        SimConfig.from_any({"physics_dt": 0.003})
-    with pytest.raises(ValueError, match="session"):
-        GrindingSimulator().reset(0, "medium")
+def _phasor(y: np.ndarray, f: float, dt: float) -> complex:
+    """Least-squares complex amplitude of the sinusoid at ``f`` [Hz] in samples ``y`` spaced ``dt`` [s]."""
+    t = np.arange(y.shape[0]) * dt
+    basis = np.stack([np.cos(2 * math.pi * f * t), np.sin(2 * math.pi * f * t), np.ones_like(t)], axis=1)
+    c, s, _ = np.linalg.lstsq(basis, y, rcond=None)[0]
+    return complex(c, -s)
 
 
-def test_shipped_mjcf_asset_matches_the_generator():
-    from fdn_env.arm_model import _ASSET_HEADER, build_mjcf, default_asset_path
-
-    text = default_asset_path().read_text()
-    assert text == _ASSET_HEADER + build_mjcf()
-    m = mujoco.MjModel.from_xml_path(str(default_asset_path()))
-    assert m.nq == 6 and m.nsensor == 2
-
-
-def _quiet_sensors(**kw) -> SensorSuite:
-    """A sensor suite without Δp offset/noise/quantisation error worth speaking of (LSB 1 µPa)."""
-    prm = SensorParams(dp_offset_std=0.0, dp_noise_std=0.0, dp_lsb=1e-6, **kw)
-    return SensorSuite(prm, np.random.default_rng(0))
-
-
-def test_pressure_line_is_a_second_order_low_pass():
-    hz, zeta, dt = 6.0, 0.6, 0.01
-    s = _quiet_sensors(line_hz=(hz,) * 6, line_zeta=(zeta,) * 6)
-    # steady state from the first reading: a constant chamber Δp is read unchanged
-    for _ in range(5):
-        np.testing.assert_allclose(s.pressures(np.full(6, 3.0e6), dt), 3.0e6, atol=1e-5)
-    w0 = 2 * math.pi * hz
-    for f, settle in ((1.0, 300), (6.0, 300), (15.0, 300)):
-        s = _quiet_sensors(line_hz=(hz,) * 6, line_zeta=(zeta,) * 6)
-        t = np.arange(settle + 400) * dt
-        u = 1.0e5 * np.sin(2 * math.pi * f * t)
-        y = np.array([s.pressures(np.full(6, ui), dt)[0] for ui in u])[settle:]
-        ref = np.exp(-2j * math.pi * f * t[settle:])  # lock-in amplitude and phase at f
-        gain_meas = 2 * abs((y * ref).mean()) / 1.0e5
-        w = 2 * math.pi * f
-        h = w0**2 / (w0**2 - w**2 + 2j * zeta * w0 * w) * np.sinc(f * dt)  # line x zero-order hold of the tick
-        assert gain_meas == pytest.approx(abs(h), rel=0.03), (f, gain_meas, abs(h))
-    assert abs(h) < 0.2  # 15 Hz chamber content is strongly attenuated at the transducer
+@pytest.mark.parametrize("physics_dt", [0.001, 0.0005])
+def test_decimator_is_alias_free_above_50hz_and_flat_at_5hz(physics_dt):
+    """Tones injected at the physics rate and sampled at 100 Hz: 60 / 90 Hz (and supply-ripple 210 Hz) alias to
+    40 / 10 / 10 Hz at ≤ −40 dB; 5 Hz passes within 1 dB. The response is in Hz, so a finer physics step keeps it."""
+    cfg = SimConfig.from_any({"physics_dt": physics_dt})
+    ss = np.zeros(_k.SS_N)
+    ss[_k.SS_H] = cfg.physics_dt
+    n_sub = int(round(cfg.control_dt / cfg.physics_dt))
+    t = np.arange(int(round(3.0 / physics_dt))) * physics_dt
+    skip = 50  # 0.5 s of filter start-up
+    for f, lo_db, hi_db in ((5.0, -1.0, 1.0), (60.0, -np.inf, -40.0), (90.0, -np.inf, -40.0),
+                            (210.0, -np.inf, -40.0)):
+        tone = np.sin(2 * math.pi * f * t)
+        ft, _ = _logger(ss, n_sub, tone, np.zeros_like(t))
+        alias = abs(f - 100.0 * round(f / 100.0))
+        gain_db = 20 * math.log10(abs(_phasor(ft[skip:], alias, cfg.control_dt)))
+        assert lo_db <= gain_db <= hi_db, (f, gain_db)
+        if hi_db < 0:
+            assert np.abs(ft[skip:]).max() < 0.01  # nothing of the tone survives, at any frequency
+    dec = Decimator(3, 1.0 / physics_dt)
+    dec.settle(np.array([3.0, -1.0, 0.0]))  # a settled logger passes a constant unchanged
+    out = np.array([_k._sos_step(dec.sos, dec.state, c, v) for c, v in enumerate((3.0, -1.0, 0.0))])
+    np.testing.assert_allclose(out, [3.0, -1.0, 0.0], atol=1e-9)
 
 
-def test_pressure_line_zero_hz_is_transparent_and_coefficients_are_checked():
-    np.testing.assert_array_equal(line_coefficients((0.0,) * 2, (0.7,) * 2, 2, 0.01)[:, 4], 1.0)
-    s = _quiet_sensors(line_hz=(0.0,) * 6)
-    u = np.linspace(-1e6, 1e6, 6)
-    np.testing.assert_allclose(s.pressures(u, 0.01), u, atol=1e-5)
-    np.testing.assert_allclose(s.pressures(-u, 0.01), -u, atol=1e-5)
-    with pytest.raises(ValueError, match="line_zeta"):
-        line_coefficients((5.0,), (0.0,), 1, 0.01)
+def test_dp_readings_follow_the_chamber_dp_with_the_transducer_bandwidth(sim):
+    """J2's chamber Δp and the F/T channel get the same tone: their ratio at the logger is the joint-mounted
+    transducer alone — the gain and delay of a first-order 200–500 Hz transducer through the pass band (≤ 0.15 dB,
+    τ = 1 / (2π f_b) < 1 ms), not the attenuation and tens of ms of a 4–10 Hz hydraulic line."""
+    for seed in (0, 7):
+        sim.reset(seed, "soft", SLOT)
+        fb = sim.session_params.sensors.dp_bandwidth_hz
+        assert 200.0 <= fb <= 500.0
+        ss = sim._ss.copy()
+        h = ss[_k.SS_H]
+        t = np.arange(3000) * h
+        for f in (5.0, 20.0, 35.0):
+            tone = 1.0e5 * np.sin(2 * math.pi * f * t)
+            ft, dp = _logger(ss, sim.n_sub, tone, 2.0e6 + tone)
+            ratio = _phasor(dp[50:], f, sim.dt) / _phasor(ft[50:], f, sim.dt)
+            first_order = 1.0 / (1.0 + 1j * f / fb)
+            assert 20 * math.log10(abs(ratio) / abs(first_order)) == pytest.approx(0.0, abs=0.03), (f, ratio)
+            delay = -np.angle(ratio) / (2 * math.pi * f)
+            assert abs(delay - 1.0 / (2 * math.pi * fb)) < 0.5 * h, (seed, f, delay)  # within half a physics step
+        # a constant chamber Δp is read unchanged (DC gain 1 through transducer and decimator)
+        _, dp = _logger(ss, sim.n_sub, np.zeros(2000), np.full(2000, 2.0e6))
+        assert dp[-1] == pytest.approx(2.0e6, rel=1e-6)
 
 
-def test_session_pressure_chain_ranges_and_total_noise():
+def test_dp_readings_are_the_chamber_dp_plus_the_transducer_offset_and_noise(sim):
+    """In the running simulator, holding still: J2–J4 readings minus the actuators' chamber Δp average to the
+    episode's transducer offset, with the session's white + quantisation noise."""
+    sim.reset(5, "soft", SLOT)
+    err = []
+    for _ in range(400):
+        s = sim.step(sim.tool_velocity_to_valve(np.zeros(2)))
+        err.append(s.dp[1:4] - np.array([a.delta_p for a in sim.actuators]))
+    err = np.array(err)
+    noise = sim.sensors.dp_noise_rms()
+    np.testing.assert_allclose(err.mean(0), sim.sensors.dp_offset[1:4], atol=4 * noise / math.sqrt(len(err)) + 2e3)
+    np.testing.assert_allclose(err.std(0), noise, rtol=0.15)
+
+
+def test_session_dp_transducer_ranges_and_total_noise():
     for seed in range(6):
         sp = sample_session("soft" if seed % 2 else "stiff", np.random.default_rng(seed))
         p = sp.sensors
-        assert len(p.line_hz) == 6 and all(4.0 <= x <= 10.0 for x in p.line_hz)
-        assert all(0.5 <= z <= 0.9 for z in p.line_zeta)
-        assert 0.0 <= p.ripple_pa <= 0.02 * sp.supply.ripple * sp.supply.pressure + 1e-9
-        assert p.ripple_hz == sp.supply.ripple_hz
+        assert 200.0 <= p.dp_bandwidth_hz <= 500.0
         suite = SensorSuite(p, np.random.default_rng(seed))
         assert 0.01e6 <= suite.dp_noise_rms() <= 0.021e6
         # measured broadband noise of a constant chamber Δp equals the documented total
-        r = np.array([suite.pressures(np.full(6, 2.0e6), 0.01) for _ in range(4000)])
+        q, w = np.zeros(6), np.zeros(6)
+        r = np.array([suite.read(q, np.full(6, 2.0e6), w, 0.01)[1] for _ in range(4000)])
         assert r.std(0).mean() == pytest.approx(suite.dp_noise_rms(), rel=0.06)
-    sp = sample_session("soft", np.random.default_rng(0), {"dp_line_hz": 0.0, "dp_ripple_frac": 0.0})
-    assert sp.sensors.line_hz == (0.0,) * 6 and sp.sensors.ripple_pa == 0.0
+        np.testing.assert_allclose(r.mean(0) - 2.0e6, suite.dp_offset, atol=4 * suite.dp_noise_rms() / math.sqrt(4000))

@@ -56,6 +56,12 @@
                     <geom type="cylinder" size="0.05 0.012" pos="0 0 -0.012" rgba=".2 .2 .2 1"/>
                     <site name="ft" pos="0 0 0" size="0.01"/>
                     <body name="grinder" pos="0 0 -0.024">
+                      <joint name="mount_x" type="slide" axis="1 0 0" stiffness="43426.3" damping="207.345"/>
+                      <joint name="mount_y" type="slide" axis="0 1 0" stiffness="43426.3" damping="207.345"/>
+                      <joint name="mount_z" type="slide" axis="0 0 1" stiffness="43426.3" damping="207.345"/>
+                      <joint name="mount_rx" type="hinge" axis="1 0 0" stiffness="957.285" damping="4.5707"/>
+                      <joint name="mount_ry" type="hinge" axis="0 1 0" stiffness="938.467" damping="4.48085"/>
+                      <joint name="mount_rz" type="hinge" axis="0 0 1" stiffness="123.041" damping="0.587478"/>
                       <inertial pos="0 0 -0.1265" mass="11"
                                 diaginertia="0.0664583 0.0616917 0.0311667"/>
                       <geom type="box" size="0.05 0.035 0.1"

@@ -80,7 +80,7 @@ class GrindingEnv(gym.Env):
         operator: the scripted operator drives (the action is ignored) [False].
         warmup_seconds: operator-driven time run inside ``reset`` before the episode starts, s [0.0].
         target_depth: target cut depth below the original block surface, m; None = the episode plan's ``d_z``
-            (11.5-15 mm) [0.013].
+            (11-14.5 mm) [0.013].
         workspace_low, workspace_high: (3,) corners of the allowed drum-centre box, base frame, m; None derives
             them from the block: x within 0.3 m of the block's ends, |y| <= 0.3 m, z from the original surface
             (the drum a full radius deep) to 0.5 m above it.
