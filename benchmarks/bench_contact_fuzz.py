@@ -5,7 +5,8 @@
 Part 1: ``Grinding-v0`` under each of 9 constant actions (corners, edge mid-points and centre of the action box)
 for ``--constant-seconds`` per session. Part 2: ``--fuzz`` episodes of ``--seconds`` with seeded random actions
 of four kinds (uniform, out of range ×3, bang-bang, push-down). Prints divergences, the largest drum speed seen on
-any step, the largest contact force and whether any NaN reached an observation. Target: no divergence, drum speed
+any step (and the F/T flange's, i.e. the arm's own motion without the elastomer tool mount's vibration), the largest
+contact force and whether any NaN reached an observation. Target: no divergence, drum speed
 ≤ 0.2 m/s at every step, no NaN.
 """
 
@@ -29,7 +30,8 @@ def run_episode(env: gym.Env, seed: int, actions) -> dict[str, float]:
     rng = np.random.default_rng(seed)
     obs, info = env.reset(seed=seed)
     prev = np.asarray(info["tool_position"], dtype=float)
-    vmax = fmax = 0.0
+    flange_prev = env.unwrapped._last_step.sensor_position.copy()
+    vmax = fmax = flange_vmax = 0.0
     nan = False
     diverged = False
     k = 0
@@ -39,12 +41,15 @@ def run_episode(env: gym.Env, seed: int, actions) -> dict[str, float]:
         pos = np.asarray(info["tool_position"], dtype=float)
         vmax = max(vmax, float(np.linalg.norm(pos - prev)) / 0.01)
         prev = pos
+        flange = env.unwrapped._last_step.sensor_position  # the arm's own motion, without the tool mount's
+        flange_vmax = max(flange_vmax, float(np.linalg.norm(flange - flange_prev)) / 0.01)
+        flange_prev = flange.copy()
         fmax = max(fmax, float(np.linalg.norm(info["wrench"][:3])))
         nan |= not np.all(np.isfinite(obs))
         diverged |= bool(info["diverged"])
         if terminated or truncated:
             break
-    return {"vmax": vmax, "fmax": fmax, "nan": nan, "diverged": diverged}
+    return {"vmax": vmax, "flange_vmax": flange_vmax, "fmax": fmax, "nan": nan, "diverged": diverged}
 
 
 def main() -> None:
@@ -59,7 +64,8 @@ def main() -> None:
         for i, a in enumerate(CONSTANT_ACTIONS):
             r = run_episode(env, 11 + i, lambda k, rng, a=a: np.array(a, dtype=np.float32))
             results.append(r)
-            print(f"{session:5s} constant {a}: drum speed max {r['vmax']:.3f} m/s, |f| max {r['fmax']:.0f} N, "
+            print(f"{session:5s} constant {a}: drum speed max {r['vmax']:.3f} m/s (flange {r['flange_vmax']:.3f}), "
+                  f"|f| max {r['fmax']:.0f} N, "
                   f"diverged {r['diverged']}, NaN {r['nan']}", flush=True)
         env.close()
     kinds = ("uniform", "out_of_range", "bang_bang", "push_down")
@@ -83,7 +89,8 @@ def main() -> None:
     for name, rows in (("constant", results), ("fuzz", fuzz)):
         if rows:
             print(f"{name}: {len(rows)} episodes, diverged {sum(r['diverged'] for r in rows)}, "
-                  f"drum speed max {max(r['vmax'] for r in rows):.3f} m/s (target <= 0.2), "
+                  f"drum speed max {max(r['vmax'] for r in rows):.3f} m/s (target <= 0.2; flange "
+                  f"{max(r['flange_vmax'] for r in rows):.3f} m/s), "
                   f"|f| max {max(r['fmax'] for r in rows):.0f} N, NaN {any(r['nan'] for r in rows)}")
 
 
