@@ -50,7 +50,7 @@ TWO_PI = 2.0 * math.pi
 
 @dataclass(frozen=True)
 class MaterialParams:
-    """Gypsum block cutting parameters (SI). Source classes and ranges in ``docs/physics.md``.
+    """Gypsum block cutting parameters (SI). Source classes and ranges in ``docs/physics_parameters.md``.
 
     Attributes:
         strength_scale: session-level strength factor (soft 1, stiff ~3: UCS ratio of the two plaster mixes);
@@ -108,6 +108,10 @@ class ToolParams:
     Ornstein-Uhlenbeck process of standard deviation ``speed_cov`` and correlation time ``speed_corr_s`` [s]
     (flow/pressure fluctuation of the motor circuit), ``slip`` the speed droop at ``torque_ref`` [Nm] (leakage grows
     with the motor pressure).
+
+    The defaults (2 strips × 3 picks, runout 0.05 mm) are a minimal layout for tests and direct use of
+    :class:`GrindingModel`; :func:`fdn_env.sessions.sample_session` draws the session drums (5–7 strips × 5–7 picks,
+    runout 0.2–0.5 mm).
     """
 
     radius: float = 0.075

@@ -17,7 +17,7 @@ Seal friction (Stribeck/Coulomb + viscous) is handed to MuJoCo as joint ``fricti
 (constraint-based and implicit, hence stable at stick); :meth:`HydraulicActuator.seal_friction_torque` gives the
 pressure-dependent Coulomb level. Pressures in Pa, flows in m³/s, lengths in m.
 
-Component sizes (``default_actuator_params``; source classes and ranges in ``docs/physics.md``): J2 shoulder
+Component sizes (``default_actuator_params``; source classes and ranges in ``docs/physics_parameters.md``): J2 shoulder
 cylinder 80/45 mm × 250 mm stroke with a 14.7 L/min (at 35 bar per edge) proportional valve, J3 elbow cylinder
 63/36 mm × 220 mm with 10 L/min, J4 rotary vane actuator 3.0e-5 m³/rad with 1.2 L/min; supply 16–21 MPa, relief
 23 MPa. The operator's mm/s feeds use a small fraction of the valves' 30–60 °/s reach.

@@ -5,11 +5,11 @@
 traverse length ``d_x``, hydraulic parameters (bulk modulus, supply, friction, leakage, valve bandwidth and dead band),
 link masses, sensor imperfections and the block pose.
 
-Drum (drawn right after the tool): ``n_strips`` kerf strips ``U{4..8}`` cut by ``lacing`` ``U{3..5}`` picks per
-revolution each, pick spacing error ``U(0.01, 0.05)`` rad and tip runout ``U(0.02, 0.10)`` mm; per-pass force-gain
+Drum (drawn right after the tool): ``n_strips`` kerf strips ``U{5..7}`` cut by ``lacing`` ``U{5..7}`` picks per
+revolution each, pick spacing error ``U(0.01, 0.05)`` rad and tip runout ``U(0.20, 0.50)`` mm; per-pass force-gain
 CoV ``pass_cov`` (soft ``U(0.22, 0.30)``, stiff ``U(0.18, 0.26)``; rock-cutting heterogeneity between repeated
-cuts, Roxborough: typically 20 %) — see :mod:`fdn_env.grinding` and ``docs/physics.md`` for every range's source
-class. Overrides (flat keys, see :data:`OVERRIDE_KEYS`) pin any of them, e.g.
+cuts, Roxborough: typically 20 %) — see :mod:`fdn_env.grinding` and ``docs/physics_parameters.md`` for every
+range's source class. Overrides (flat keys, see :data:`OVERRIDE_KEYS`) pin any of them, e.g.
 ``{"feed": 1e-3, "d_z": 0.012, "start": "slot", "seconds": 20}``.
 
 Start modes: ``"above"`` (full episodes: the drum starts above the surface near the block's +x end, approaches,
@@ -142,7 +142,7 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         raise ValueError(f"sample_session: unknown override keys {unknown}; accepted: {list(OVERRIDE_KEYS)}")
     soft = session == "soft"
 
-    # ---- material and tool (source classes: docs/physics.md)
+    # ---- material and tool (source classes: docs/physics_parameters.md)
     strength = 1.0 * math.exp(rng.normal(0.0, 0.08)) if soft else _u(rng, 2.7, 3.3)
     material = MaterialParams(
         strength_scale=float(ov.get("strength_scale", strength)),

@@ -345,7 +345,10 @@ class GrindingSimulator:
         proportional term on the integrated joint reference (the integral of the joint-velocity error,
         anti-windup bounded) plus a feed-forward through the (imperfectly known) valve gain and dead band — turns
         them into valve commands. Call once per tick, before :meth:`step`; ticks without a call reset the
-        reference to the current pose. The tool velocity the valves can realise is about 1 cm/s.
+        reference to the current pose. The joint-rate cap (0.8 × the believed valve gain beyond the dead band)
+        allows ≈ 0.25 m/s of drum speed along x at 18 MPa supply (full valve opening: ≈ 0.35 m/s); the
+        ``Grinding-v0`` tool-velocity actions stay far below that, at most ``max_tool_speed`` (default 0.01 m/s)
+        per axis.
 
         Args:
             v_xz: (2,) drum-centre velocity in base x and z, m/s.

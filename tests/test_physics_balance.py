@@ -95,8 +95,8 @@ class _PhysicsStepRecorder:
 def test_contact_wrench_is_carried_by_hydraulic_torque_quasi_statically(monkeypatch):
     """Quasi-static statics of J2–J4 with the drum in the slot: Jᵀ W = -(τ_hyd - τ_bias + τ_friction + τ_damping).
 
-    Operator-driven slot start (soft, seed 3): a 2 s window while the operator holds still with the drum against
-    the slot (static phase) and a 2 s window of the slow traverse (~1 mm/s feed). Time-averaged over a window the
+    Operator-driven slot start (soft, seed 3): two 2 s windows of the slow traverse (~1 mm/s feed) with the drum
+    cutting the slot's end wall. Time-averaged over a window the
     inertial term ⟨M q̈⟩ ≈ Δ(M q̇)/T is negligible (the arm creeps at mm/s; only the mount's small vibration
     remains), so the averaged contact torque Jᵀ W (the
     grinding model's drum-centre wrench through MuJoCo's ``mj_jac`` at the drum centre) must equal minus the sum of
@@ -108,26 +108,26 @@ def test_contact_wrench_is_carried_by_hydraulic_torque_quasi_statically(monkeypa
     the grinder's centre of mass (where ``xfrc_applied`` acts) breaks it (6–11 %; 11–15 % of τ_hyd on J4).
     """
     sim = GrindingSimulator()
-    s = sim.reset(3, "soft", {"start": "slot", "seconds": 10})
+    s = sim.reset(3, "soft", {"start": "slot", "seconds": 14})
     sp = sim.session_params
     op = ScriptedOperator(sp, np.random.default_rng(sp.operator_seed), sim.surface_height, sp.tool.radius)
     rec = _PhysicsStepRecorder(sim)
     sim._mj_fn = 0  # the simulator's Python tick loop (equal to the compiled tick, tests/test_kernels.py)
     monkeypatch.setattr(sim_module, "mujoco", rec)
     phases, contact = [], []
-    for _ in range(700):
+    for _ in range(1200):
         v, pitch_rate = op.command(s)
         s = sim.step(sim.tool_velocity_to_valve(v, pitch_rate))
         phases.append(op.phase)
         contact.append(s.contact)
     monkeypatch.undo()
     rows = np.array(rec.rows)
-    assert rows.shape == (7000, 19)
+    assert rows.shape == (12000, 19)
     assert rec.other_constraints == 0
     assert rec.max_friction_ratio <= 1.0 + 1e-6, "friction constraint force outside the seal-friction band"
 
     report = []
-    for name, t0, phase in (("hold", 1.0, "static"), ("feed", 5.0, "traverse")):
+    for name, t0, phase in (("early feed", 6.0, "traverse"), ("late feed", 9.0, "traverse")):
         ticks = slice(int(round(t0 / 0.01)), int(round((t0 + 2.0) / 0.01)))
         assert set(phases[ticks]) == {phase}, f"{name}: window not in the {phase} phase"
         assert np.mean(contact[ticks]) > 0.9, f"{name}: drum not engaged ({np.mean(contact[ticks]):.0%} of ticks)"
