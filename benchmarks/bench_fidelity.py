@@ -31,16 +31,16 @@ def _one(spec):
 
 
 def _share(figs, lo_key, hi_key):
+    """Share of the energy under ``hi_key`` (the band above the split), pooled over episodes and channels."""
     lo = sum(f[lo_key] for f in figs)
     hi = sum(f[hi_key] for f in figs)
-    return hi / (lo + hi) if lo_key.endswith("1hz") else lo / (lo + hi)
+    return hi / (lo + hi)
 
 
 def _report(label, figs, r2):
     hf = _share(figs, "energy_le_1hz", "energy_gt_1hz")
     hf_true = _share(figs, "energy_le_1hz_true", "energy_gt_1hz_true")
-    b15 = sum(f["energy_le_15hz_raw"] for f in figs) / sum(
-        f["energy_le_15hz_raw"] + f["energy_gt_15hz_raw"] for f in figs)
+    b15 = 1.0 - _share(figs, "energy_le_15hz_raw", "energy_gt_15hz_raw")
     soft = [f for f in figs if f["session"] == "soft"]
     stiff = [f for f in figs if f["session"] == "stiff"]
 
