@@ -331,8 +331,9 @@ def _pick_sample(gp, teeth, height, strength, k, a, cx, cz, vx, vz, vc, gain, no
     fr = gp[GP_KR] * ft
     nx_ = -sa  # outward normal of the pick path (into the material)
     nz_ = -ca
-    c = s * wk * gp[GP_PD] / vc
     vn = vx * nx_ + vz * nz_
+    # one-sided: the flank only pushes while the pick moves into the material (a contact cannot pull the drum in)
+    c = s * wk * gp[GP_PD] / vc if vn > 0.0 else 0.0
     if vn > gp[GP_CLEARANCE] * vc:
         cf = s * wk * gp[GP_FLANK] / vc
         c += cf
