@@ -255,8 +255,8 @@ def test_tip_runout_moves_the_force_to_drum_revolution_harmonics():
 
 def test_process_damping_opposes_the_drum_normal_velocity():
     """Process damping (flank ploughing, F ∝ C_pd w v_n / v_c) in a steady cut: the force difference between moving
-    into and out of the material is dissipative (opposes the velocity), linear in the velocity, and its mean
-    over a revolution is C_pd × kerf width / v_c × the engaged arc's cos²/sin² weight of the picks."""
+    into and out of the material is dissipative (opposes the velocity), and it is one-sided — a pick's flank pushes
+    the drum out of the material while the pick moves into it and never pulls the drum in."""
     tool = ToolParams(**IDEAL, **STEADY)
     mat = MaterialParams(**UNIFORM)
     on = _model(mat, tool, precut_depth=DEPTH)
@@ -282,16 +282,10 @@ def test_process_damping_opposes_the_drum_normal_velocity():
                                    (1, ((0, u), (0, -u), (0, 2 * u), (0, -2 * u)))):
         diff1 = d[p1][:, axis] - d[m1][:, axis]  # F(+u) − F(−u)
         diff2 = d[p2][:, axis] - d[m2][:, axis]
+        assert np.all(diff2 <= 1e-9)
         assert np.all(diff1 <= 1e-9) and diff1.min() < -0.1  # opposes: more velocity, more force against it
-        # linear in v_n (except at the few instants where the ±v h shift of the tip moves a pass's entry or exit)
-        assert np.isclose(diff2, 2.0 * diff1, rtol=1e-6, atol=1e-6).mean() > 0.95
-        assert diff2.mean() == pytest.approx(2.0 * diff1.mean(), rel=0.02)
-        c_mean = -diff1.mean() / (2 * u)  # mean damping coefficient over a revolution, N·s/m
-        a_exit = math.acos(1.0 - DEPTH / R)  # picks cut from the kerf floor (a = 0) to the surface
-        weight = (a_exit / 2 - math.sin(2 * a_exit) / 4) if axis == 0 else (a_exit / 2 + math.sin(2 * a_exit) / 4)
-        expected = mat.process_damping * tool.width / tool.n_strips / (R * _omega(tool)) * tool.n_teeth / (
-            2 * math.pi) * weight
-        assert c_mean == pytest.approx(expected, rel=0.1), axis
+        for v in (p1, m1, p2, m2):  # never pulls: the damping force points out of the material (+x, +z)
+            assert d[v][:, axis].min() >= -1e-9, v
 
 
 def test_flank_interference_pushes_out_only_beyond_the_clearance_angle():
