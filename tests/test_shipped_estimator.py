@@ -37,7 +37,7 @@ def test_shipped_checkpoint_was_trained_by_the_documented_command():
     steps = trained["epochs"] * trained["max_steps_per_epoch"]
     assert steps > quick["epochs"] * quick["max_steps_per_epoch"]  # stronger than the quick profile
     assert meta["train_state"]["step"] == steps
-    assert set(meta["train_state"]["split"]["test"]) == {"soft-3", "soft-4", "stiff-5", "stiff-6"}
+    assert set(meta["train_state"]["split"]["test"]) == {"soft-1", "soft-4", "stiff-3", "stiff-6"}
 
 
 def test_shipped_checkpoint_is_small_and_has_no_optimizer_state():
