@@ -427,18 +427,16 @@ class GrindingSimulator:
         n_arm = 6
         target = np.array([cx, cz])
         aim = target.copy()
+        k = m.jnt_stiffness[n_arm:]  # the mount joints' stiffness (none when the mount is rigid)
         q0 = np.zeros(n_arm)
-        for _ in range(3):
+        for _ in range(3):  # the drum-centre offset of the deflected mount, fed back into the arm's IK target
             q2, q3, q4 = planar_inverse(g, float(aim[0]), float(aim[1]), 0.0)
             q0 = np.array([0.0, q2, q3, q4, 0.0, 0.0])
             d.qpos[:] = 0.0
             d.qpos[:n_arm] = q0
             d.qvel[:] = 0.0
-            for _ in range(3):  # mount joints: stiffness × deflection = gravity (a linear, nearly diagonal system)
+            for _ in range(3 if k.size else 0):  # stiffness × deflection = gravity (linear, nearly diagonal)
                 mujoco.mj_forward(m, d)
-                k = m.jnt_stiffness[n_arm:]
-                if k.size == 0:
-                    break
                 d.qpos[n_arm:] = -d.qfrc_bias[n_arm:] / k
             mujoco.mj_forward(m, d)
             pos = d.site_xpos[self._drum_sid]
