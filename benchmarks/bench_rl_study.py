@@ -83,7 +83,8 @@ def run_study(args: argparse.Namespace) -> None:
         if not (ckpt / "checkpoint.json").is_file():
             raise SystemExit(f"--checkpoint {args.checkpoint}: {ckpt} holds no checkpoint.json (an FDN checkpoint "
                              "directory written by fdn train)")
-    runs = [(obs, seed) for obs in args.obs for seed in args.seeds]
+    # seed-major order: a study stopped part-way has every mode at the same number of seeds
+    runs = [(obs, seed) for seed in args.seeds for obs in args.obs]
     pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]
     log.info("study: %d runs (%s x seeds %s), %d pending, %d steps each, %d eval episodes",
              len(runs), "/".join(args.obs), args.seeds, len(pending), args.steps, args.episodes)
