@@ -132,6 +132,11 @@ class TrainConfig:
     """show tqdm progress bars."""
     log_every: int = 10
     """steps between TensorBoard/progress-bar updates."""
+    init_checkpoint: str | None = None
+    """transfer / fine-tuning: start from this checkpoint's weights (a directory or ``"default"``) instead of a
+    fresh initialisation. Its model config and its normalisation statistics are reused (as the paper reuses the
+    pretraining statistics downstream), so the network keeps the units it was trained in; the optimiser and the
+    one-cycle schedule start afresh for this run's data and steps."""
     save_optimizer: bool = True
     """store optimizer/scheduler/RNG state with every epoch checkpoint (needed for resume)."""
 
@@ -189,6 +194,35 @@ def set_seed(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed % 2**32)
     torch.manual_seed(seed)
+
+
+def _load_init(cfg: TrainConfig, spec: Any):
+    """The checkpoint a fine-tuning run starts from (``cfg.init_checkpoint``), validated against the run."""
+    from estimator.checkpoint import CheckpointError, load_checkpoint
+    from estimator.weights import resolve_checkpoint
+
+    name = cfg.init_checkpoint
+    try:
+        path = resolve_checkpoint(name)
+    except FileNotFoundError as exc:
+        raise FileNotFoundError(f"TrainConfig.init_checkpoint: {exc}") from None
+    if spec.name != "fdn":
+        raise ValueError(f"TrainConfig.init_checkpoint: fine-tuning is implemented for FDN, not model {cfg.model!r} "
+                         "(a baseline's training preparation re-fits parts of it to the data)")
+    try:
+        ckpt = load_checkpoint(path)
+    except CheckpointError as exc:
+        raise ValueError(f"TrainConfig.init_checkpoint: {exc}") from None
+    if ckpt.meta.get("model_class") != spec.class_name:
+        raise ValueError(f"TrainConfig.init_checkpoint {name}: holds a {ckpt.meta.get('model_class')} model, this run "
+                         f"trains {spec.class_name} (model {cfg.model!r})")
+    if cfg.ablation != "full" or cfg.model_overrides:
+        raise ValueError(f"TrainConfig.init_checkpoint {name}: the model config comes from the checkpoint; "
+                         "ablation and model_overrides cannot change it")
+    if (ckpt.config.seq_len, ckpt.config.pred_len) != (cfg.seq_len, cfg.pred_len):
+        raise ValueError(f"TrainConfig.init_checkpoint {name}: checkpoint L/T ({ckpt.config.seq_len}, "
+                         f"{ckpt.config.pred_len}) != this run's ({cfg.seq_len}, {cfg.pred_len})")
+    return ckpt
 
 
 def build_model_config(cfg: TrainConfig):
@@ -270,7 +304,13 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         say(f"prepared {len(episodes)} episodes from {cfg.data_dir} in {time.perf_counter() - t0:.1f} s")
     split = _load_split(cfg, episodes)
     train_eps, test_eps = select(episodes, split.train), select(episodes, split.test)
-    stats = compute_norm_stats(train_eps, min_std=cfg.norm_min_std, q0_min_std=cfg.q0_min_std)
+    init = _load_init(cfg, spec) if cfg.init_checkpoint else None
+    if init is not None:
+        stats = init.norm_stats
+        say(f"fine-tuning from {cfg.init_checkpoint} ({init.directory}): its weights, model config and "
+            "normalisation statistics")
+    else:
+        stats = compute_norm_stats(train_eps, min_std=cfg.norm_min_std, q0_min_std=cfg.q0_min_std)
     say(f"split ({split.rule}): train {list(split.train)} | test {list(split.test)}")
 
     # 3. windows
@@ -288,8 +328,10 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         f"{cfg.epochs} epochs, batch {cfg.batch_size}")
 
     # 4. model, optimiser, schedule
-    model_cfg = build_model_config(cfg)
+    model_cfg = init.config if init is not None else build_model_config(cfg)
     model = build_model(spec.name, model_cfg, seed=cfg.seed)
+    if init is not None:
+        model.load_state_dict(init.model.state_dict())
     if is_fdn:
         loss_fn = FDNLoss(model_cfg)
 
@@ -391,6 +433,10 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         train_state = {"epoch": epoch + 1, "step": step, "total_steps": total_steps, "history": history,
                        "seed": cfg.seed, "split": split.to_dict(), "train_config": cfg.to_dict(),
                        "n_train_windows": len(train_windows)}
+        if init is not None:
+            train_state["init"] = {"checkpoint": str(cfg.init_checkpoint), "directory": str(init.directory),
+                                   "weights_sha256": init.meta.get("files", {}).get("model.safetensors", {})
+                                   .get("sha256")}
         ckpt_dir = out_dir / "checkpoints" / f"E{epoch + 1}"
         save_checkpoint(ckpt_dir, model, model_cfg, stats, train_state,
                         optimizer if cfg.save_optimizer else None, scheduler if cfg.save_optimizer else None,

@@ -230,6 +230,26 @@ class _ExplodingSimulator:
         return s
 
 
+def test_reset_starts_in_contact_so_random_exploration_meets_the_block():
+    """RL-ready start: the default reset feeds the drum into the slot wall; without it the picks start clear."""
+    env = GrindingEnv(session="random", episode_seconds=1.0)
+    cold = GrindingEnv(session="random", episode_seconds=1.0, engage_seconds=0.0)
+    for seed in range(6):
+        _, info = env.reset(seed=seed)
+        assert info["contact"], seed
+        assert info["t"] <= 2.0  # at most engage_seconds of feeding before the episode starts
+        env.action_space.seed(seed)
+        contacts = []
+        for _ in range(20):
+            _, _, _, _, info = env.step(env.action_space.sample())
+            contacts.append(info["contact"])
+        assert any(contacts)
+        _, info = cold.reset(seed=seed)
+        assert not info["contact"] and info["t"] == 0.0
+    with pytest.raises(ValueError, match="engage_speed"):
+        GrindingEnv(engage_speed=0.5)
+
+
 def test_divergence_truncates_with_a_finite_observation(monkeypatch):
     monkeypatch.setattr(grinding_env, "GrindingSimulator", _ExplodingSimulator)
     env = GrindingEnv(episode_seconds=10.0)

@@ -123,3 +123,41 @@ def test_cli_train_and_evaluate(dataset: Path, capsys: pytest.CaptureFixture[str
     assert eval_cmd.run(args) == 0
     printed = json.loads(capsys.readouterr().out.split("done: ")[-1].split("\n", 1)[1])
     assert set(printed["model"]) == {"100"}
+
+
+def test_fine_tuning_starts_from_the_checkpoint_and_keeps_its_statistics(dataset: Path) -> None:
+    from estimator.checkpoint import load_checkpoint
+    from estimator.episodes import save_dataset as save
+
+    source = train(_cfg(dataset, "pre", epochs=1, max_steps_per_epoch=3, save_optimizer=False))
+    # a second dataset with other statistics (stiffer episodes, other seeds)
+    other = [synthetic_episode(900, seed=50 + i, session="stiff", name=f"new{i}") for i in range(6)]
+    save(other, dataset / "other")
+    base = _cfg(dataset, "ft", epochs=1, max_steps_per_epoch=3, save_optimizer=False, lr=1e-12)
+    base.data_dir = str(dataset / "other")
+    tuned = train(TrainConfig(**{**base.to_dict(), "init_checkpoint": str(source.checkpoint)}))
+    pre, ft = load_checkpoint(source.checkpoint), load_checkpoint(tuned.checkpoint)
+    # statistics and model config are the checkpoint's, not the new data's
+    assert ft.norm_stats.to_dict() == pre.norm_stats.to_dict()
+    assert ft.config.to_dict() == pre.config.to_dict()
+    fresh = train(TrainConfig(**{**base.to_dict(), "out_dir": str(dataset / "fresh")}))
+    assert load_checkpoint(fresh.checkpoint).norm_stats.to_dict() != pre.norm_stats.to_dict()
+    # with a vanishing learning rate the weights stay the checkpoint's (a fresh run's do not)
+    a = load_file(str(source.checkpoint / "model.safetensors"))
+    b = load_file(str(tuned.checkpoint / "model.safetensors"))
+    c = load_file(str(fresh.checkpoint / "model.safetensors"))
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=1e-6, atol=1e-8)
+    assert any(not torch.allclose(a[k], c[k]) for k in a)
+    state = json.loads((tuned.checkpoint / "checkpoint.json").read_text())["train_state"]
+    assert state["init"]["checkpoint"] == str(source.checkpoint)
+
+
+def test_fine_tuning_refuses_a_checkpoint_it_cannot_continue(dataset: Path) -> None:
+    source = train(_cfg(dataset, "pre2", epochs=1, max_steps_per_epoch=2, save_optimizer=False))
+    with pytest.raises(ValueError, match="ablation and model_overrides"):
+        train(_cfg(dataset, "x1", init_checkpoint=str(source.checkpoint), ablation="wo_reshead"))
+    with pytest.raises(ValueError, match="fine-tuning is implemented for FDN"):
+        train(_cfg(dataset, "x2", init_checkpoint=str(source.checkpoint), model="lstm"))
+    with pytest.raises((FileNotFoundError, ValueError), match="init_checkpoint.*missing"):
+        train(_cfg(dataset, "x3", init_checkpoint=str(dataset / "missing")))

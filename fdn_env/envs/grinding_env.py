@@ -23,8 +23,10 @@ module is the task: observation, action mapping, reward, termination, episode le
   terms, ``session`` and ``valve_command``.
 
 Reset options: ``session`` ("soft" | "stiff" | "random"), ``episode_seconds`` (s; None = the operator's plan),
-``operator`` (bool), ``warmup_seconds`` (s the operator drives before the episode starts), ``target_depth`` (m)
-and ``sim_params`` (dict passed to ``GrindingSimulator.reset``). The same seed gives a bitwise-identical episode,
+``operator`` (bool), ``warmup_seconds`` (s the operator drives before the episode starts), ``engage_seconds``
+(the contact start's limit, s; 0 = none), ``target_depth`` (m) and ``sim_params`` (dict passed to
+``GrindingSimulator.reset``). By default an episode begins with the picks in the cut (the contact start feeds the
+drum into the slot's end wall inside ``reset``; ``info["t"]`` then starts at the time that took, ~0.3–0.5 s). The same seed gives a bitwise-identical episode,
 and every reset restores the block.
 """
 
@@ -48,7 +50,7 @@ __all__ = ["GrindingEnv"]
 
 SESSIONS = ("soft", "stiff")
 _RESET_OPTIONS = frozenset(
-    {"session", "episode_seconds", "operator", "warmup_seconds", "target_depth", "sim_params"}
+    {"session", "episode_seconds", "operator", "warmup_seconds", "engage_seconds", "target_depth", "sim_params"}
 )
 
 
@@ -79,6 +81,10 @@ class GrindingEnv(gym.Env):
         max_tool_speed: drum speed in m/s for a tool-velocity action of magnitude 1 [0.01].
         operator: the scripted operator drives (the action is ignored) [False].
         warmup_seconds: operator-driven time run inside ``reset`` before the episode starts, s [0.0].
+        engage_seconds: contact start (RL-ready): in a slot start without the operator, ``reset`` feeds the drum
+            toward the slot's end wall at ``engage_speed`` until the picks touch it, plus 0.2 s, at most this long,
+            so the episode begins in the cut (0 = start clear of the wall, 0–0.3 mm plus the servo's drift) [2.0].
+        engage_speed: feed speed of the contact start, m/s (at most ``max_tool_speed``) [0.002].
         target_depth: target cut depth below the original block surface, m; None = the episode plan's ``d_z``
             (11-14.5 mm) [0.013].
         workspace_low, workspace_high: (3,) corners of the allowed drum-centre box, base frame, m; None derives
@@ -107,6 +113,8 @@ class GrindingEnv(gym.Env):
         max_tool_speed: float = 0.01,
         operator: bool = False,
         warmup_seconds: float = 0.0,
+        engage_seconds: float = 2.0,
+        engage_speed: float = 0.002,
         target_depth: float | None = 0.013,
         workspace_low: Sequence[float] | None = None,
         workspace_high: Sequence[float] | None = None,
@@ -139,6 +147,12 @@ class GrindingEnv(gym.Env):
         self.max_tool_speed = float(max_tool_speed)
         self.operator = bool(operator)
         self.warmup_seconds = float(warmup_seconds)
+        if not (math.isfinite(engage_seconds) and engage_seconds >= 0):
+            raise ValueError(f"engage_seconds must be finite and >= 0 s, got {engage_seconds!r}")
+        if not (math.isfinite(engage_speed) and 0 < engage_speed <= max_tool_speed):
+            raise ValueError(f"engage_speed must be in (0, max_tool_speed = {max_tool_speed}] m/s, got {engage_speed!r}")
+        self.engage_seconds = float(engage_seconds)
+        self.engage_speed = float(engage_speed)
         self.target_depth = None if target_depth is None else float(target_depth)
         self.terminate_outside_workspace = bool(terminate_outside_workspace)
         self.reward_fn = GrindingReward(removal_weight, depth_weight, force_limit, force_weight, workspace_weight,
@@ -208,6 +222,27 @@ class GrindingEnv(gym.Env):
         info.update(terms)
         return info
 
+    #: feed time kept up after the picks first touch the slot wall in :meth:`_engage`, s (loads the cut)
+    ENGAGE_DWELL_S = 0.2
+
+    def _engage(self, s: Any, max_seconds: float) -> Any:
+        """Contact start: feed the drum toward the slot's end wall at ``engage_speed`` until the picks touch it
+        (then ``ENGAGE_DWELL_S`` more), at most ``max_seconds``; the episode begins in the cut (RL-ready)."""
+        valve = None
+        dwell = int(round(self.ENGAGE_DWELL_S / self.dt))
+        touched = None
+        for k in range(int(round(max_seconds / self.dt))):
+            if touched is not None and k - touched >= dwell:
+                break
+            valve = self.sim.tool_velocity_to_valve(np.array([-self.engage_speed, 0.0]))
+            s = self.sim.step(valve)
+            self._last_step = s
+            if s.diverged or not self._finite(s):
+                raise RuntimeError(f"physics diverged during the contact start (session {self._session_now})")
+            if touched is None and s.contact:
+                touched = k
+        return s
+
     def _operator_valve(self) -> np.ndarray:
         """Valve command of the scripted operator for the current tick (3,)."""
         if self._operator is None:
@@ -250,6 +285,10 @@ class GrindingEnv(gym.Env):
             self._last_step = s
             if s.diverged or not self._finite(s):
                 raise RuntimeError(f"physics diverged during the {warmup} s warm-up (seed {seed}, session {session})")
+        engage = float(options.get("engage_seconds", self.engage_seconds))
+        plan = getattr(getattr(self.sim, "session_params", None), "plan", None)
+        if engage > 0 and not self._operator_acting and getattr(plan, "start", None) == "slot":
+            s = self._engage(s, engage)
         self._until_operator_done = seconds is None and self._operator_acting
         if seconds is None:
             # the plan's length; an operator-driven episode ends when the operator is done (pauses included)
