@@ -29,6 +29,12 @@ the flattened ``Box`` (``gymnasium.spaces.flatten_space`` order: keys sorted) fo
 ``MultiInputPolicy`` (with ``VecNormalize(norm_obs_keys=...)``: Δp is ~1e6 Pa), which flattens each key (SB3's
 ``check_env`` notes that the (H, 6) entries are not 1-D; that is expected).
 
+The offset window is the env's static phase where it has one (``static_seconds``: ForceGrinding-v0's 0.5 s hold);
+``Grinding-v0`` has none — its episodes begin in the cut (contact start) and the agent acts from the first step —
+so a named source averages its first 3 s, load included: for Grinding-v0 pass ``engage_seconds=0`` and a
+``source_kwargs={"static_s": ...}`` that matches a still start, or prefer ForceGrinding-v0 where the estimate
+matters.
+
 Where (q, u, measurement) come from: an :class:`EnvAdapter`. The default reads ``q`` and ``dp`` (the actuation
 signal u) from the observation and the raw base-frame F/T reading ``info["ft_base"]`` (used by privileged sources
 only); for any other env pass ``adapter=EnvAdapter(q=..., u=..., measurement=...)`` with keys, index slices or
