@@ -56,8 +56,13 @@ __all__ = [
 ]
 
 DEFAULT_ROWS = ("sensor", "delayed", "fdn", "fused", "observer", "open_loop")
-TABLE_COLUMNS = (*METRIC_KEYS, "nis_per_dof", "wall_per_sim")
+TABLE_COLUMNS = (METRIC_KEYS[0], "mean_force_error_N", *METRIC_KEYS[1:], "estimate_bias_N", "nis_per_dof",
+                 "wall_per_sim")
 _EXTRA_DESCRIPTIONS = {
+    "mean_force_error_N": ("N", "mean of true normal force minus set-point while in contact: the loop's bias "
+                           "(negative: pushes too little)", "closer to 0"),
+    "estimate_bias_N": ("N", "mean of the source's normal-force estimate minus the true normal force while in "
+                        "contact (what the controller was told, against what happened)", "closer to 0"),
     "nis_per_dof": ("-", "mean NIS / measurement dof of the fused Kalman filter (1 = consistent)", "closer to 1"),
     "wall_per_sim": ("-", "episode wall time / simulated time (controller + estimator + physics)", "lower is better"),
 }
@@ -254,6 +259,12 @@ def run_episode(env: Any, policy: Any, source: Any | None, seed: int, options: d
                    setpoint_N=float(info["force_setpoint"]), strength_scale=float(info.get("strength_scale", np.nan)),
                    feed_mm_s=1e3 * float(info.get("feed", np.nan)), terminated=float(bool(terminated)),
                    valid_fraction=float(np.mean(tr["valid"])) if source is not None else float("nan"))
+    fn_a, sp_a, c_a = np.asarray(fn), np.asarray(sp), np.asarray(contact, dtype=bool)
+    metrics["mean_force_error_N"] = float(np.mean((fn_a - sp_a)[c_a])) if c_a.any() else float("nan")
+    est_a = np.asarray(tr["estimate"], dtype=np.float64)
+    scored = np.asarray(tr["contact"], dtype=bool) & np.isfinite(est_a)
+    metrics["estimate_bias_N"] = (float(np.mean(est_a[scored] - np.asarray(tr["normal_force"])[scored]))
+                                  if scored.any() else float("nan"))
     log = getattr(source, "nis_log", None) if source is not None else None
     if log is not None and hasattr(source, "consistency"):
         from policies.fusion import nis_consistency
@@ -562,6 +573,7 @@ _HEADERS = {
     "rms_force_error_N": "RMS force err [N]", "max_abs_force_error_N": "max force err [N]",
     "time_over_limit_s": "over limit [s]", "removed_volume_cm3": "removed [cm³]",
     "rms_depth_error_mm": "RMS depth err [mm]", "nis_per_dof": "NIS/dof", "wall_per_sim": "wall/sim",
+    "mean_force_error_N": "mean force err [N]", "estimate_bias_N": "estimate bias [N]",
 }
 
 

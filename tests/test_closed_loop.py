@@ -111,3 +111,34 @@ def test_trained_sb3_run_is_a_row(tmp_path):
     rl = [r for r in results if r["row"] == "rl:ppo_sensor"]
     assert len(rl) == 1 and rl[0]["session"] == "soft"
     assert set(METRIC_KEYS) <= set(rl[0]) and np.isfinite(rl[0]["time_over_limit_s"])  # rms is NaN without contact
+
+
+def test_a_biased_source_shows_as_estimate_bias_and_a_loop_that_pushes_too_little():
+    """A sensor that reads 40 N too high: the loop settles ~40 N below the set-point, and the table says why."""
+    from estimator.sources import make_source
+    from policies.impedance import ImpedanceController
+
+    class HighBy40:
+        def __init__(self):
+            self.inner = make_source("sensor", horizons_s=(0.1,), static_s=0.5)
+            self.n_streams, self.horizons_s = 1, (0.1,)
+
+        def reset(self, stream_ids=None, **kwargs):
+            self.inner.reset(stream_ids, **kwargs)
+
+        def update(self, q, u, measurement=None):
+            est = self.inner.update(q, u, measurement)
+            mean = est.mean.copy()
+            mean[..., 2] -= 40.0  # base-frame fz is minus the normal force here: the estimate reads 40 N high
+            return type(est)(mean, est.std, est.valid, est.warm)
+
+    cfg = ClosedLoopConfig(rows=("sensor",), sessions=("soft",), episodes=1, episode_seconds=4.0)
+    env = _make_env(cfg, "soft")
+    policy = ImpedanceController.from_config(env=env)
+    fair = run_episode(env, policy, make_source("sensor", horizons_s=(0.1,), static_s=0.5), seed=5,
+                       options={"force_setpoint": 150.0})["metrics"]
+    biased = run_episode(env, policy, HighBy40(), seed=5, options={"force_setpoint": 150.0})["metrics"]
+    assert abs(fair["estimate_bias_N"]) < 5.0
+    assert biased["estimate_bias_N"] == pytest.approx(40.0, abs=8.0)
+    assert biased["mean_force_error_N"] < fair["mean_force_error_N"] - 20.0
+    env.close()
