@@ -20,8 +20,13 @@ Two measurements per tick, each used only when its source reports ``valid``:
   a measurement of ``w(t + h) ≈ w + h ẇ`` → ``H = [I, h I, 0]`` (all 6 components; for a zero-order-hold source
   such as the sensor ``h`` is ``−delay_s`` instead, ``primary_lead_s``), with per-step covariance
   ``R_t = diag(max(inflation · σ_FDN,t, floor)²)`` from the FDN's own predicted std. ``std_inflation`` (default
-  1.5) compensates the typical over-confidence of learned variances; ``std_floor`` (N / Nm per component) keeps a
-  near-zero predicted std from locking the filter. Both are reported with the NIS so they can be re-tuned;
+  1.0: the shipped FDN's intervals are calibrated — 50 % / 90 % coverage 0.48 / 0.86 on the test episodes — so its
+  std is used as it comes; raise it for an over-confident forecaster) scales it; ``std_floor`` (N / Nm per
+  component) keeps a near-zero predicted std from locking the filter. Both are reported with the NIS so they can be
+  re-tuned. The FDN's error is temporally correlated (a slowly varying bias in the loop, see the closed-loop
+  table's ``estimate_bias_N``), which a white-noise measurement model does not capture: innovations are smaller than
+  ``R`` predicts and the mean NIS per dof stays below 1 (0.70 on tuning episodes, seeds 100–102 of both sessions;
+  0.57 with the earlier inflation of 1.5);
 * **observer**: the model-based observer (:mod:`policies.observer`), which sees only fx, fz, my, lagged by
   ``observer_lag_s`` and biased → ``H = [I_obs, −lag I_obs, I]`` (3 rows), ``R = diag(observer_noise_std²)``.
 
@@ -94,7 +99,7 @@ class FusionConfig:
     dt: float = 0.01
     rate_noise: tuple[float, ...] | float = (300.0, 300.0, 300.0, 60.0, 60.0, 60.0)
     primary_horizon: int = 0
-    std_inflation: float = 1.5
+    std_inflation: float = 1.0
     std_floor: tuple[float, ...] | float = (25.0, 25.0, 25.0, 5.0, 5.0, 5.0)
     observer_lag_s: float = 0.04
     primary_lead_s: float | None = None
