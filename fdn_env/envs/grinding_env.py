@@ -26,8 +26,8 @@ Reset options: ``session`` ("soft" | "stiff" | "random"), ``episode_seconds`` (s
 ``operator`` (bool), ``warmup_seconds`` (s the operator drives before the episode starts), ``engage_seconds``
 (the contact start's limit, s; 0 = none), ``target_depth`` (m) and ``sim_params`` (dict passed to
 ``GrindingSimulator.reset``). By default an episode begins with the picks in the cut (the contact start feeds the
-drum into the slot's end wall inside ``reset``; ``info["t"]`` then starts at the time that took, ~0.3–0.5 s). The same seed gives a bitwise-identical episode,
-and every reset restores the block.
+drum into the slot's end wall inside ``reset``; ``info["t"]`` then starts at the time that took, ~0.3–0.5 s).
+The same seed gives a bitwise-identical episode, and every reset restores the block.
 """
 
 from __future__ import annotations
@@ -150,7 +150,8 @@ class GrindingEnv(gym.Env):
         if not (math.isfinite(engage_seconds) and engage_seconds >= 0):
             raise ValueError(f"engage_seconds must be finite and >= 0 s, got {engage_seconds!r}")
         if not (math.isfinite(engage_speed) and 0 < engage_speed <= max_tool_speed):
-            raise ValueError(f"engage_speed must be in (0, max_tool_speed = {max_tool_speed}] m/s, got {engage_speed!r}")
+            raise ValueError(f"engage_speed must be in (0, max_tool_speed = {max_tool_speed}] m/s, "
+                             f"got {engage_speed!r}")
         self.engage_seconds = float(engage_seconds)
         self.engage_speed = float(engage_speed)
         self.target_depth = None if target_depth is None else float(target_depth)
