@@ -59,8 +59,6 @@ DEFAULT_ROWS = ("sensor", "delayed", "fdn", "fused", "observer", "open_loop")
 TABLE_COLUMNS = (METRIC_KEYS[0], "mean_force_error_N", *METRIC_KEYS[1:], "estimate_bias_N", "nis_per_dof",
                  "wall_per_sim")
 _EXTRA_DESCRIPTIONS = {
-    "mean_force_error_N": ("N", "mean of true normal force minus set-point while in contact: the loop's bias "
-                           "(negative: pushes too little)", "closer to 0"),
     "estimate_bias_N": ("N", "mean of the source's normal-force estimate minus the true normal force while in "
                         "contact (what the controller was told, against what happened)", "closer to 0"),
     "nis_per_dof": ("-", "mean NIS / measurement dof of the fused Kalman filter (1 = consistent)", "closer to 1"),
@@ -259,8 +257,6 @@ def run_episode(env: Any, policy: Any, source: Any | None, seed: int, options: d
                    setpoint_N=float(info["force_setpoint"]), strength_scale=float(info.get("strength_scale", np.nan)),
                    feed_mm_s=1e3 * float(info.get("feed", np.nan)), terminated=float(bool(terminated)),
                    valid_fraction=float(np.mean(tr["valid"])) if source is not None else float("nan"))
-    fn_a, sp_a, c_a = np.asarray(fn), np.asarray(sp), np.asarray(contact, dtype=bool)
-    metrics["mean_force_error_N"] = float(np.mean((fn_a - sp_a)[c_a])) if c_a.any() else float("nan")
     est_a = np.asarray(tr["estimate"], dtype=np.float64)
     scored = np.asarray(tr["contact"], dtype=bool) & np.isfinite(est_a)
     metrics["estimate_bias_N"] = (float(np.mean(est_a[scored] - np.asarray(tr["normal_force"])[scored]))

@@ -6,6 +6,7 @@ All inputs are per-tick arrays of the scored part of an episode (after the stati
 key                         unit   meaning                                                       better
 ==========================  =====  ===========================================================  ==========
 ``rms_force_error_N``       N      rms of (true normal force − set-point) over ticks in contact  lower
+``mean_force_error_N``      N      mean of (true normal force − set-point) in contact: the bias  closer to 0
 ``max_abs_force_error_N``   N      largest abs(normal force − set-point) in contact              lower
 ``time_over_limit_s``       s      time the true normal force is above the hard force limit      lower (0)
 ``removed_volume_cm3``      cm³    material removed in the episode                               higher
@@ -27,6 +28,8 @@ __all__ = ["episode_force_metrics", "METRIC_DESCRIPTIONS", "METRIC_KEYS"]
 #: metric key -> (unit, meaning, which direction is better)
 METRIC_DESCRIPTIONS: dict[str, tuple[str, str, str]] = {
     "rms_force_error_N": ("N", "rms of true normal force minus set-point while in contact", "lower is better"),
+    "mean_force_error_N": ("N", "mean of true normal force minus set-point while in contact: the loop's bias "
+                           "(negative: pushes too little)", "closer to 0"),
     "max_abs_force_error_N": ("N", "largest absolute normal-force error while in contact", "lower is better"),
     "time_over_limit_s": ("s", "time the true normal force exceeds the hard force limit", "lower is better (0)"),
     "removed_volume_cm3": ("cm³", "material removed in the episode", "higher is better"),
@@ -77,6 +80,7 @@ def episode_force_metrics(
     err = (f - sp)[c]
     out = {
         "rms_force_error_N": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
+        "mean_force_error_N": float(np.mean(err)) if err.size else float("nan"),
         "max_abs_force_error_N": float(np.max(np.abs(err))) if err.size else float("nan"),
         "time_over_limit_s": float(np.count_nonzero(f > force_limit) * dt),
         "removed_volume_cm3": float(removed_volume_m3) * 1e6,

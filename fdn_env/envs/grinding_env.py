@@ -226,23 +226,28 @@ class GrindingEnv(gym.Env):
     #: feed time kept up after the picks first touch the slot wall in :meth:`_engage`, s (loads the cut)
     ENGAGE_DWELL_S = 0.2
 
-    def _engage(self, s: Any, max_seconds: float) -> Any:
+    def _reset_tick(self, valve: np.ndarray, stage: str) -> Any:
+        """One tick simulated inside ``reset`` (warm-up, contact start); a divergence there is an error."""
+        s = self.sim.step(valve)
+        self._last_step = s
+        if s.diverged or not self._finite(s):
+            raise RuntimeError(f"physics diverged during the {stage} (session {self._session_now})")
+        return s
+
+    def _engage(self, s: Any, valve: np.ndarray, max_seconds: float) -> tuple[Any, np.ndarray]:
         """Contact start: feed the drum toward the slot's end wall at ``engage_speed`` until the picks touch it
-        (then ``ENGAGE_DWELL_S`` more), at most ``max_seconds``; the episode begins in the cut (RL-ready)."""
-        valve = None
+        (then ``ENGAGE_DWELL_S`` more), at most ``max_seconds``; the episode begins in the cut (RL-ready).
+        Returns the last sample and valve command."""
         dwell = int(round(self.ENGAGE_DWELL_S / self.dt))
         touched = None
         for k in range(int(round(max_seconds / self.dt))):
             if touched is not None and k - touched >= dwell:
                 break
             valve = self.sim.tool_velocity_to_valve(np.array([-self.engage_speed, 0.0]))
-            s = self.sim.step(valve)
-            self._last_step = s
-            if s.diverged or not self._finite(s):
-                raise RuntimeError(f"physics diverged during the contact start (session {self._session_now})")
+            s = self._reset_tick(valve, "contact start")
             if touched is None and s.contact:
                 touched = k
-        return s
+        return s, valve
 
     def _operator_valve(self) -> np.ndarray:
         """Valve command of the scripted operator for the current tick (3,)."""
@@ -282,14 +287,11 @@ class GrindingEnv(gym.Env):
         valve = np.zeros(3)
         for _ in range(int(round(warmup / self.dt))):
             valve = self._operator_valve()
-            s = self.sim.step(valve)
-            self._last_step = s
-            if s.diverged or not self._finite(s):
-                raise RuntimeError(f"physics diverged during the {warmup} s warm-up (seed {seed}, session {session})")
+            s = self._reset_tick(valve, f"{warmup} s warm-up (seed {seed})")
         engage = float(options.get("engage_seconds", self.engage_seconds))
-        plan = getattr(getattr(self.sim, "session_params", None), "plan", None)
+        plan = getattr(getattr(self.sim, "session_params", None), "plan", None)  # None for a stand-in simulator
         if engage > 0 and not self._operator_acting and getattr(plan, "start", None) == "slot":
-            s = self._engage(s, engage)
+            s, valve = self._engage(s, valve, engage)
         self._until_operator_done = seconds is None and self._operator_acting
         if seconds is None:
             # the plan's length; an operator-driven episode ends when the operator is done (pauses included)
