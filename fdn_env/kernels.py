@@ -86,6 +86,9 @@ OUT_DIVERGED = 32
 OUT_N = 33
 
 _N_BODY = 11  # drum-body contact samples over the lower arc |a| <= 1.25 rad
+# their angles' sines and cosines (constant: computed once, not in every physics step)
+_BODY_SIN = np.array([math.sin(-1.25 + 2.5 * q / (_N_BODY - 1)) for q in range(_N_BODY)])
+_BODY_COS = np.array([math.cos(-1.25 + 2.5 * q / (_N_BODY - 1)) for q in range(_N_BODY)])
 _N_ACC = 11  # per-sample accumulator: wrench (6), contact damping matrix (3), damping offset (2)
 
 
@@ -472,9 +475,8 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
     cb = gp[GP_BODY_DAMPING] * wk * seg
     for j in range(height.shape[0]):
         for q in range(_N_BODY):
-            a = -1.25 + 2.5 * q / (_N_BODY - 1)
-            sa = math.sin(a)
-            ca = math.cos(a)
+            sa = _BODY_SIN[q]
+            ca = _BODY_COS[q]
             x = cx - rb * sa
             i = int((x - x0) / dx)
             if 0 <= i < nx:
