@@ -444,6 +444,19 @@ def _config_key(cfg: ClosedLoopConfig) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+def _row_key(key: str, row_name: str, cfg: ClosedLoopConfig) -> str:
+    """The reuse key of one row's episodes: the run's key, plus — for the fused row — the *resolved* fusion settings,
+    so that a change of the :class:`~policies.fusion.FusionConfig` defaults re-runs that row (and only it)."""
+    if row_name != "fused":
+        return key
+    import hashlib
+
+    from policies.fusion import FusionConfig
+
+    resolved = json.dumps(FusionConfig(**cfg.fusion).as_dict(), sort_keys=True, default=str)
+    return hashlib.sha256((key + resolved).encode()).hexdigest()[:16]
+
+
 def _make_env(cfg: ClosedLoopConfig, session: str) -> Any:
     import gymnasium as gym
 
@@ -481,10 +494,11 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
     for row, session, seed in bar:
         stem = f"{row.name.replace(':', '_')}__{session}__{seed}"
         path = out / "episodes" / f"{stem}.json"
+        row_key = _row_key(key, row.name, cfg)
         if resume and path.is_file():
             try:
                 doc = json.loads(path.read_text(encoding="utf-8"))
-                if doc.get("config_key") == key:
+                if doc.get("config_key") == row_key:
                     results.append(doc["result"])
                     continue
             except (json.JSONDecodeError, KeyError):
@@ -493,7 +507,7 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
         if row.kind == "rl":
             result = {"row": row.name, "session": session, "seed": int(seed),
                       **_rl_episode(row.make_policy(None), cfg, session, seed, rl_cache)}
-            _atomic_write(path, lambda p, r=result: p.write_text(json.dumps({"config_key": key, "result": r},
+            _atomic_write(path, lambda p, r=result: p.write_text(json.dumps({"config_key": row_key, "result": r},
                                                                             indent=1)))
             results.append(result)
             continue
@@ -505,7 +519,7 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
         result = {"row": row.name, "session": session, "seed": int(seed), **episode["metrics"]}
         traces = episode["traces"]
         _atomic_write(out / "episodes" / f"{stem}.npz", lambda p, tr=traces: _save_npz(p, tr))
-        _atomic_write(path, lambda p, r=result: p.write_text(json.dumps({"config_key": key, "result": r}, indent=1)))
+        _atomic_write(path, lambda p, r=result: p.write_text(json.dumps({"config_key": row_key, "result": r}, indent=1)))
         results.append(result)
     for env in envs.values():
         env.close()

@@ -8,9 +8,8 @@ N/s, Nm/s), a constant-rate model with a random-walk bias
 
 (wrench/rate noise ``filterpy.common.Q_discrete_white_noise`` ⊗ ``diag(rate_noise²)``; bias noise ``bias_noise²
 dt``). The state is the *low-frequency* wrench a force controller regulates: the cutting force's broadband
-fluctuation (tens of N at 2–15 Hz) is not modelled but treated as measurement noise through ``std_floor`` (25 N /
-5 Nm by default, the fluctuation level of the simulated normal force), so the reported std is that of the smoothed
-wrench, smaller than the instantaneous error against the raw force. The bias
+fluctuation (tens of N at 2–15 Hz) is not modelled, so the reported std is that of the smoothed wrench, smaller than
+the instantaneous error against the raw force. The bias
 state is what lets the filter coast on the observer: while the learned estimate is present the observer's error
 (dominated by the unmeasured chamber-pressure level, see :mod:`policies.observer`) is learnt as ``b``; when the
 learned estimate drops out, the observer corrected by ``b`` carries fx, fz, my.
@@ -19,14 +18,19 @@ Two measurements per tick, each used only when its source reports ``valid``:
 * **primary** (FDN): the delay-compensated forecast at horizon ``h`` = ``primary.horizons_s[primary_horizon]``,
   a measurement of ``w(t + h) ≈ w + h ẇ`` → ``H = [I, h I, 0]`` (all 6 components; for a zero-order-hold source
   such as the sensor ``h`` is ``−delay_s`` instead, ``primary_lead_s``), with per-step covariance
-  ``R_t = diag(max(inflation · σ_FDN,t, floor)²)`` from the FDN's own predicted std. ``std_inflation`` (default
-  1.0: the shipped FDN's intervals are calibrated — 50 % / 90 % coverage 0.48 / 0.86 on the test episodes — so its
-  std is used as it comes; raise it for an over-confident forecaster) scales it; ``std_floor`` (N / Nm per
-  component) keeps a near-zero predicted std from locking the filter. Both are reported with the NIS so they can be
-  re-tuned. The FDN's error is temporally correlated (a slowly varying bias in the loop, see the closed-loop
-  table's ``estimate_bias_N``), which a white-noise measurement model does not capture: innovations are smaller than
-  ``R`` predicts and the mean NIS per dof stays below 1 (0.70 on tuning episodes, seeds 100–102 of both sessions;
-  0.57 with the earlier inflation of 1.5);
+  ``R_t = diag(max((inflation · σ_FDN,t)² − f², f²))`` from the FDN's own predicted std. The FDN's std covers its
+  error against the *instantaneous* wrench, part of which is cutting fluctuation its smooth mean does not carry —
+  and neither does the low-frequency state — so that part is not measurement noise about the state and is
+  subtracted (``fluctuation_std`` f, 10 N / 2 Nm, also the floor: calibrated so that the mean NIS per dof is 1 —
+  0.98 — on tuning episodes, seeds 100–102 of both sessions, not the closed-loop table's seeds 0–9; counting the
+  fluctuation instead, ``max(σ, 25 N)``, gave 0.70, and subtracting the whole 25 N fluctuation level 1.76). A
+  zero-order-hold primary (the sensor) carries the fluctuation in its reading: ``R_t = diag(max(inflation · σ,
+  std_floor)²)``, ``std_floor`` 25 N / 5 Nm, the fluctuation level of the simulated normal force. ``std_inflation``
+  (default 1.0: the shipped FDN's intervals are calibrated — 50 % / 90 % coverage 0.48 / 0.86 on the test episodes
+  — so its std is used as it comes; raise it for an over-confident forecaster) scales both. All are reported with
+  the NIS so they can be re-tuned. The
+  FDN's in-loop error is also correlated in time (a slowly varying bias, see the closed-loop table's
+  ``estimate_bias_N``), which this white-noise measurement model does not describe;
 * **observer**: the model-based observer (:mod:`policies.observer`), which sees only fx, fz, my, lagged by
   ``observer_lag_s`` and biased → ``H = [I_obs, −lag I_obs, I]`` (3 rows), ``R = diag(observer_noise_std²)``.
 
@@ -82,7 +86,13 @@ class FusionConfig:
         rate_noise: std of the wrench-rate change per √s (process noise), N/s^1.5 | Nm/s^1.5.
         primary_horizon: index of the primary source's horizon used as the measurement.
         std_inflation: multiplier on the primary's predicted std (>= 1 for over-confident forecasts).
-        std_floor: lower bound on the primary's measurement std, N | Nm.
+        std_floor: lower bound on the measurement std of a zero-order-hold (privileged, sensor) primary, N | Nm:
+            its reading carries the cutting force's broadband fluctuation about the low-frequency state.
+        fluctuation_std: for a forecaster primary, the part of its predicted std that is cutting fluctuation its
+            smooth mean does not carry, N | Nm: its std covers the error against the *instantaneous* wrench, but
+            the mean (like the filter state) carries none of that fluctuation, so the measurement variance about
+            the state is ``max((inflation σ)² − fluctuation_std², fluctuation_std²)``. None: the sensor rule
+            ``max(inflation σ, std_floor)²`` for forecasters too.
         observer_lag_s: effective delay of the observer estimate, s (measurement ``w(t − lag)``).
         primary_lead_s: time offset of the primary's measurement, s (None: its horizon for a forecaster, minus its
             ``delay_s`` for a zero-order-hold source — one with ``privileged`` True, i.e. the sensor).
@@ -101,6 +111,7 @@ class FusionConfig:
     primary_horizon: int = 0
     std_inflation: float = 1.0
     std_floor: tuple[float, ...] | float = (25.0, 25.0, 25.0, 5.0, 5.0, 5.0)
+    fluctuation_std: tuple[float, ...] | float | None = (10.0, 10.0, 10.0, 2.0, 2.0, 2.0)
     observer_lag_s: float = 0.04
     primary_lead_s: float | None = None
     observer_noise_std: tuple[float, float, float] | None = None
@@ -124,6 +135,11 @@ class FusionConfig:
             raise ValueError(f"FusionConfig.primary_horizon must be an index >= 0, got {self.primary_horizon!r}")
         for name in ("rate_noise", "std_floor", "initial_rate_std", "prior_std"):
             _six(getattr(self, name), name)
+        if self.fluctuation_std is not None:
+            _six(self.fluctuation_std, "fluctuation_std", positive=False)
+            if np.any(np.asarray(self.fluctuation_std, dtype=float) < 0):
+                raise ValueError(f"FusionConfig.fluctuation_std must be >= 0 (scalar or 6 values), "
+                                 f"got {self.fluctuation_std!r}")
         for name in ("observer_noise_std", "bias_noise", "initial_bias_std"):
             v = getattr(self, name)
             if v is None:
@@ -222,6 +238,7 @@ class FusedSource:
                 raise ValueError(f"FusedSource: {name}.n_streams = {src.n_streams} but n_streams = {self.n_streams}")
         cfg = self.config if isinstance(self.config, FusionConfig) else FusionConfig(**(self.config or {}))
         self.config = cfg
+        self._primary_holds = bool(getattr(self.primary, "privileged", False))
         if self.primary is not None:
             hs = tuple(self.primary.horizons_s)
             if cfg.primary_horizon >= len(hs):
@@ -229,7 +246,7 @@ class FusedSource:
                                  f"{len(hs)} horizons {hs}")
             if cfg.primary_lead_s is not None:
                 self.primary_lead_s = float(cfg.primary_lead_s)
-            elif getattr(self.primary, "privileged", False):  # a sensor: zero-order hold of w(t − delay)
+            elif self._primary_holds:  # a sensor: zero-order hold of w(t − delay)
                 self.primary_lead_s = -float(getattr(self.primary, "delay_s", 0.0))
             else:
                 self.primary_lead_s = float(hs[cfg.primary_horizon])
@@ -246,6 +263,8 @@ class FusedSource:
         self._F = np.eye(15)
         self._F[:6, 6:12] = dt * np.eye(6)
         self._floor = _six(cfg.std_floor, "std_floor")
+        self._fluct_var = (None if cfg.fluctuation_std is None
+                           else _six(cfg.fluctuation_std, "fluctuation_std", positive=False) ** 2)
         self._prior = _six(cfg.prior_std, "prior_std")
         self._rate0 = _six(cfg.initial_rate_std, "initial_rate_std")
         lead = self.primary_lead_s
@@ -303,7 +322,11 @@ class FusedSource:
             if np.all(np.isfinite(m)) and np.all(np.isfinite(s)):
                 zs.append(m)
                 hs.append(self._H_primary)
-                rs.append(np.maximum(self.config.std_inflation * s, self._floor) ** 2)
+                s = self.config.std_inflation * s
+                if self._fluct_var is None or self._primary_holds:
+                    rs.append(np.maximum(s, self._floor) ** 2)
+                else:
+                    rs.append(np.maximum(s * s - self._fluct_var, self._fluct_var))
                 used[0] = True
         if obs is not None and bool(np.asarray(obs.valid)[i]):
             m = np.asarray(obs.mean, dtype=np.float64)[i, 0, list(OBSERVED)]

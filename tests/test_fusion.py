@@ -57,8 +57,9 @@ def _run(fused, n):
 def test_consistent_nis_and_inverse_variance_weighting():
     primary = FakeSource(_const(TRUTH), [20, 20, 20, 5, 5, 5], seed=1, horizons_s=(0.0,))
     observer = FakeSource(_const(TRUTH), [200, 150, 200, 50, 60, 50], seed=2, observed=(0, 2, 4))
-    cfg = FusionConfig(std_inflation=1.0, std_floor=0.1, observer_noise_std=(200.0, 200.0, 60.0), observer_lag_s=0.0,
-                       rate_noise=50.0)
+    # the fake primary's std is exactly its error about the state (no cutting fluctuation to subtract)
+    cfg = FusionConfig(std_inflation=1.0, std_floor=0.1, fluctuation_std=0.0, observer_noise_std=(200.0, 200.0, 60.0),
+                       observer_lag_s=0.0, rate_noise=50.0)
     fused = FusedSource(primary, observer, config=cfg)
     ests = _run(fused, 3000)
     c = fused.consistency()
@@ -76,11 +77,48 @@ def test_bad_std_makes_nis_inconsistent():
     primary = FakeSource(_const(TRUTH), [60, 60, 60, 15, 15, 15], seed=3, horizons_s=(0.0,))
     # the filter is told the primary's std is 10 N while it is 60 N (over-confident): NIS far above χ²
     fused = FusedSource(primary, None, config=FusionConfig(std_inflation=10.0 / 60.0, std_floor=0.1,
-                                                           rate_noise=50.0))
+                                                           fluctuation_std=0.0, rate_noise=50.0))
     _run(fused, 1000)
     c = fused.consistency()
     assert c["consistent"] == 0.0 and c["mean_nis_per_dof"] > 5.0
 
+
+
+class ForecasterLikeSource(FakeSource):
+    """Mean = the low-frequency truth + N(0, std) (a smooth forecast), but the *reported* std is the error against the
+    instantaneous wrench, which adds the broadband fluctuation the mean does not carry: sqrt(std² + fluct²)."""
+
+    def __init__(self, truth, std, fluct, seed):
+        super().__init__(truth, std, seed, horizons_s=(0.0,))
+        self.reported = np.sqrt(self.std**2 + np.broadcast_to(np.asarray(fluct, dtype=float), (6,)) ** 2)
+
+    def update(self, q, u, measurement=None):
+        est = super().update(q, u, measurement)
+        return WrenchEstimate(est.mean, np.repeat(self.reported[None, None], 1, axis=1), est.valid, est.warm)
+
+
+def test_fluctuation_std_makes_a_forecasters_nis_consistent():
+    """A forecaster's std covers the cutting fluctuation its mean leaves out; subtracting that fluctuation from the
+    measurement variance (``fluctuation_std``) makes the NIS consistent, counting it (the old floor rule) does not."""
+    fluct = np.array([20.0, 20.0, 20.0, 4.0, 4.0, 4.0])
+    std = np.array([30.0, 30.0, 30.0, 6.0, 6.0, 6.0])
+    per_dof = {}
+    for label, extra in (("subtracted", {"fluctuation_std": tuple(fluct)}),
+                         ("counted", {"fluctuation_std": None, "std_floor": 0.1})):
+        primary = ForecasterLikeSource(_const(TRUTH), std, fluct, seed=11)
+        fused = FusedSource(primary, None, config=FusionConfig(rate_noise=50.0, **extra))
+        _run(fused, 3000)
+        per_dof[label] = fused.consistency()["mean_nis_per_dof"]
+    assert abs(per_dof["subtracted"] - 1.0) < 0.1
+    expected = float(np.mean(std**2 / (std**2 + fluct**2)))  # R overstates the innovation variance by this ratio
+    assert per_dof["counted"] < 0.8 and per_dof["counted"] == pytest.approx(expected, rel=0.25)
+
+
+def test_fluctuation_std_is_validated():
+    with pytest.raises(ValueError, match="fluctuation_std"):
+        FusionConfig(fluctuation_std=-1.0)
+    with pytest.raises(ValueError, match="fluctuation_std"):
+        FusionConfig(fluctuation_std=(1.0, 2.0))
 
 @pytest.mark.parametrize("mode", ["nan", "raise"])
 def test_primary_dropout_coasts_on_observer(mode):
