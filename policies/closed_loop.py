@@ -507,8 +507,8 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
         if row.kind == "rl":
             result = {"row": row.name, "session": session, "seed": int(seed),
                       **_rl_episode(row.make_policy(None), cfg, session, seed, rl_cache)}
-            _atomic_write(path, lambda p, r=result: p.write_text(json.dumps({"config_key": row_key, "result": r},
-                                                                            indent=1)))
+            _atomic_write(path, lambda p, r=result, k=row_key: p.write_text(json.dumps({"config_key": k, "result": r},
+                                                                                       indent=1)))
             results.append(result)
             continue
         env = envs.get(session) or envs.setdefault(session, _make_env(cfg, session))
@@ -519,7 +519,8 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
         result = {"row": row.name, "session": session, "seed": int(seed), **episode["metrics"]}
         traces = episode["traces"]
         _atomic_write(out / "episodes" / f"{stem}.npz", lambda p, tr=traces: _save_npz(p, tr))
-        _atomic_write(path, lambda p, r=result: p.write_text(json.dumps({"config_key": row_key, "result": r}, indent=1)))
+        _atomic_write(path, lambda p, r=result, k=row_key: p.write_text(json.dumps({"config_key": k, "result": r},
+                                                                                   indent=1)))
         results.append(result)
     for env in envs.values():
         env.close()

@@ -142,3 +142,26 @@ def test_a_biased_source_shows_as_estimate_bias_and_a_loop_that_pushes_too_littl
     assert biased["estimate_bias_N"] == pytest.approx(40.0, abs=8.0)
     assert biased["mean_force_error_N"] < fair["mean_force_error_N"] - 20.0
     env.close()
+
+
+
+def test_resume_key_of_the_fused_row_follows_the_resolved_fusion_settings(monkeypatch):
+    """A resumed run reuses an episode only when what produced it is unchanged: a changed FusionConfig *default*
+    (not visible in the run's own config) re-runs the fused row, and no other row."""
+    import dataclasses
+
+    import policies.fusion
+    from policies.closed_loop import _config_key, _row_key
+
+    cfg = ClosedLoopConfig(rows=("sensor", "fused"))
+    key = _config_key(cfg)
+    before = _row_key(key, "fused", cfg)
+
+    @dataclasses.dataclass(frozen=True)
+    class ChangedDefaults(policies.fusion.FusionConfig):
+        fluctuation_std: tuple[float, ...] | float | None = 12.0
+
+    monkeypatch.setattr(policies.fusion, "FusionConfig", ChangedDefaults)
+    assert _config_key(cfg) == key
+    assert _row_key(key, "fused", cfg) != before
+    assert _row_key(key, "sensor", cfg) == key
