@@ -73,7 +73,8 @@ GS_N = 22
 T_N = 9
 # simulator scalars
 SS_T_PHYS, SS_PS, SS_RIPPLE, SS_RIPPLE_HZ, SS_H, SS_HOLD_DISP, SS_MAX_QVEL, SS_DP_ALPHA = range(8)
-SS_N = 8
+SS_PB_COEF = 8  # (3,) actuation signal u = p_A - c p_B per hydraulic joint: c = 1 (Δp) or A_B / A_A (load pressure)
+SS_N = 11
 # simulator indices
 ID_GRINDER, ID_DRUM_SITE, ID_FT_SITE = range(3)
 # tick outputs: filtered (18), true wrench base (6), dp true (6), contact, depth, diverged
@@ -589,15 +590,16 @@ def _sos_step(sos, z, c, x):
 
 @njit(cache=True)
 def substep_post(k, n_sub, ss, hs, gs, sensordata, act_force, sos, zf, xdp, out):
-    """Physics step ``k`` after ``mj_step``: advance time; the 1 kHz signals through the Δp transducers (first-order
-    lag, coefficient ``ss[SS_DP_ALPHA]``, state ``xdp`` (3,)) and the logger's anti-alias IIR (``sos``, state ``zf``
+    """Physics step ``k`` after ``mj_step``: advance time; the 1 kHz signals through the pressure transducers
+    (first-order lag, coefficient ``ss[SS_DP_ALPHA]``, state ``xdp`` (3,); the signal is ``p_A − c p_B`` with
+    ``c = ss[SS_PB_COEF + j]``: Δp or the load pressure) and the logger's anti-alias IIR (``sos``, state ``zf``
     (n_ch, n_sec, 2)); the filtered values go to ``out[OUT_Y:OUT_Y + 18]`` (sampled at the end of the tick)."""
     ss[SS_T_PHYS] += ss[SS_H]
     for j in range(6):
         out[OUT_Y + j] = _sos_step(sos, zf, j, sensordata[j])
     alpha = ss[SS_DP_ALPHA]
     for j in range(3):
-        xdp[j] += alpha * (hs[j, HS_PA] - hs[j, HS_PB] - xdp[j])
+        xdp[j] += alpha * (hs[j, HS_PA] - ss[SS_PB_COEF + j] * hs[j, HS_PB] - xdp[j])
         out[OUT_Y + 6 + j] = _sos_step(sos, zf, 6 + j, xdp[j])
         out[OUT_Y + 9 + j] = _sos_step(sos, zf, 9 + j, act_force[j])
     for j in range(6):

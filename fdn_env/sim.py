@@ -39,7 +39,12 @@ from fdn_env.hydraulics import HydraulicActuator, pack_actuators, unpack_actuato
 from fdn_env.sensors import Decimator, SensorSuite
 from fdn_env.sessions import SessionParams, sample_session
 
-__all__ = ["SimConfig", "SimStep", "GrindingSimulator"]
+__all__ = ["SimConfig", "SimStep", "GrindingSimulator", "ACTUATION_SIGNALS", "U_KINDS"]
+
+#: what the J2–J4 pressure channels can report (``SimConfig.actuation_signal``)
+ACTUATION_SIGNALS = ("differential", "load")
+#: the episode metadata's ``u_kind`` for each
+U_KINDS = {"differential": "differential_pressure_pa", "load": "load_pressure_pa"}
 
 _N_CH = 18  # decimated channels: ft (6), dp J2-J4 (3), hold torque J1/J5/J6 (3), contact wrench at drum (6)
 
@@ -57,6 +62,10 @@ class SimConfig:
             gain (fraction of the valve's velocity gain).  max_ref_error: anti-windup bound on the reference, rad.
         deadband_blend: joint error over which the valve dead-band inverse is blended in, rad (a continuous
             inverse: a servo at rest on its reference does not bang between ± dead band).
+        actuation_signal: what the J2–J4 pressure channels ``u`` report: ``"differential"`` (Δp = p_A − p_B, the
+            paper's differential-pressure transducers) or ``"load"`` (the load pressure p_A − (A_B/A_A) p_B = F/A_A
+            from two chamber transducers; equal to Δp for the vane wrist). Δp alone does not give an asymmetric
+            cylinder's force — the chamber-pressure level enters with A_A − A_B — which the load pressure does.
     """
 
     physics_dt: float = 0.001
@@ -69,6 +78,12 @@ class SimConfig:
     velocity_gain: float = 0.0
     max_ref_error: float = 0.02
     deadband_blend: float = 1e-3
+    actuation_signal: str = "differential"
+
+    def __post_init__(self) -> None:
+        if self.actuation_signal not in ACTUATION_SIGNALS:
+            raise ValueError(f"SimConfig.actuation_signal must be one of {ACTUATION_SIGNALS}, "
+                             f"got {self.actuation_signal!r}")
 
     @classmethod
     def from_any(cls, config: SimConfig | dict | None) -> SimConfig:
@@ -318,7 +333,9 @@ class GrindingSimulator:
         self._update_friction()
         # settle (not recorded)
         self.decimator.state[:] = 0.0
-        self._xdp[:] = [a.delta_p for a in self.actuators]
+        coef = self.pressure_b_coefficients()
+        self._ss[_k.SS_PB_COEF:_k.SS_PB_COEF + 3] = coef
+        self._xdp[:] = [a.pressure_a - c * a.pressure_b for a, c in zip(self.actuators, coef, strict=True)]
         self._ss[_k.SS_DP_ALPHA] = -math.expm1(-2.0 * math.pi * sp.sensors.dp_bandwidth_hz * self.config.physics_dt)
         n_pre = int(round(self.config.preroll_s / self.dt))
         for _ in range(n_pre):
@@ -327,6 +344,13 @@ class GrindingSimulator:
         self.t = 0.0
         self._last = self._make_step()
         return self._copy_step(self._last)
+
+    def pressure_b_coefficients(self) -> np.ndarray:
+        """(3,) coefficients c of the J2–J4 pressure channels ``u = p_A − c p_B``: 1 for Δp
+        (``actuation_signal="differential"``), A_B / A_A for the load pressure (1 for the vane wrist)."""
+        if self.config.actuation_signal == "differential":
+            return np.ones(3)
+        return np.array([a.area_b / a.area_a for a in self.actuators])
 
     def _joint_speed_per_command(self, j: int) -> float:
         """Approximate joint speed [rad/s] per unit (post dead band) valve opening at the current pose (signed)."""

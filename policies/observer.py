@@ -17,7 +17,9 @@ and the Δp transducers ``u`` (no valve command, no chamber pressures, no simula
      balance of a symmetric closed-centre valve at the nominal supply ``p_S`` and tank ``p_T`` pressures
      (extending: ``(p_S − p_A) = α² (p_B − p_T)``, retracting: ``(p_A − p_T) = α² (p_S − p_B)``, ``α = A_A/A_B``);
      at rest the chambers are locked and ``p̂_B`` is held;
-   * ``"constant"``: ``p̂_B = return_pressure`` throughout.
+   * ``"constant"``: ``p̂_B = return_pressure`` throughout;
+   * ``"load"``: the input is the load pressure ``p_A − (A_B/A_A) p_B`` of two chamber transducers
+     (``SimConfig.actuation_signal="load"``), so ``τ = r A_A u`` with no level to guess.
 
    The static tare (step 4) removes ``A_rod r (p_B(0) − p̂_B(0))``. The error left is
    ``r A_rod (p_B − p̂_B)``: measured on a 40 s soft operator episode ≈ 0.4 MPa rms on J2 and ≈ 1.4 MPa on J3 for
@@ -84,7 +86,8 @@ class ObserverConfig:
         fs_hz: sample rate, Hz.
         cutoff_hz: Butterworth cut-off of the causal input filter for q and Δp, Hz.
         savgol_window, savgol_polyorder: causal Savitzky-Golay differentiator of q.
-        pressure_model: ``"flow_balance"`` or ``"constant"`` chamber-pressure-level assumption (module docstring).
+        pressure_model: ``"flow_balance"`` or ``"constant"`` chamber-pressure-level assumption for a Δp input, or
+            ``"load"`` for a load-pressure input (module docstring).
         return_pressure: assumed rod-side pressure p_B at rest / at the start, Pa.
         supply_pressure: nominal supply pressure p_S, Pa (None: ``SupplyParams().pressure``).
         pressure_tau_s: relaxation time of p̂_B toward the flow balance while moving, s.
@@ -114,8 +117,8 @@ class ObserverConfig:
     horizons_s: tuple[float, ...] = (0.1,)
 
     def __post_init__(self) -> None:
-        if self.pressure_model not in ("flow_balance", "constant"):
-            raise ValueError(f"ObserverConfig.pressure_model must be 'flow_balance' or 'constant', "
+        if self.pressure_model not in ("flow_balance", "constant", "load"):
+            raise ValueError(f"ObserverConfig.pressure_model must be 'flow_balance', 'constant' or 'load', "
                              f"got {self.pressure_model!r}")
         for name in ("fs_hz", "cutoff_hz", "pressure_tau_s", "static_s"):
             v = getattr(self, name)
@@ -225,6 +228,11 @@ class WrenchObserver:
             if a.kind == "rotary":
                 tau[j] = r * dpj
                 pa = self._pb[s, j] + dpj
+            elif cfg.pressure_model == "load":  # u is the load pressure F / A_A (two chamber transducers)
+                tau[j] = r * a.area_a * dpj
+                pb = self._pb[s, j]
+                pa = dpj + (a.area_b / a.area_a) * pb
+                dpj = pa - pb
             else:
                 pb = self._pb[s, j]
                 if cfg.pressure_model == "flow_balance":

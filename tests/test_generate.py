@@ -157,3 +157,16 @@ def _fingerprint_fake(seed, session, seconds):
     from estimator.testing import synthetic_episode
 
     return synthetic_episode(n_samples=300, seed=seed, session=session, name=f"{session}-1")
+
+
+def test_simulate_cli_records_the_load_pressure_on_request(tmp_path):
+    """``fdn simulate --actuation-signal load`` runs the real simulator in worker processes (the episode function is
+    a picklable partial) and every episode says what its ``u`` is."""
+    from fdn_env.cli import main
+
+    out = tmp_path / "load"
+    code = main(["simulate", "--out", str(out), "--episodes", "2", "--seconds", "0.5", "--workers", "2",
+                 "--actuation-signal", "load", "--no-progress", "--no-summary"])
+    assert code == 0
+    ds = load_dataset(out)
+    assert [ds[i].metadata["u_kind"] for i in range(len(ds))] == ["load_pressure_pa"] * 2

@@ -340,3 +340,38 @@ def test_oil_column_modes_match_the_mass_matrix():
            f"coupled J2–J4 (mount rigid) {np.round(coupled, 2)} Hz")
     print("\n" + msg)
     assert np.all(np.abs(err) < 15.0), msg
+
+
+def test_load_pressure_channel_gives_the_cylinder_force_where_delta_p_does_not():
+    """``SimConfig.actuation_signal="load"``: the J2–J4 pressure channels report p_A − (A_B/A_A) p_B, so
+    ``A_A u`` is the actuator force (× moment arm: the joint torque) whatever the chamber-pressure level; the
+    differential channel misses it by ``(A_A − A_B) p_B`` on the asymmetric cylinders (the vane wrist: no
+    difference). Checked on the held arm after reset (transducers settled), against the actuators' own state."""
+    errs = {}
+    for signal in ("differential", "load"):
+        sim = GrindingSimulator({"actuation_signal": signal})
+        sim.reset(3, "soft", {"start": "slot", "seconds": 5})
+        reading, torque = np.zeros(3), np.zeros(3)
+        for _ in range(100):  # 1 s held: average out the transducer noise
+            s = sim.step(np.zeros(3))
+            u = s.dp - sim.sensors.dp_offset  # the reading without the transducers' zero offsets
+            for j, a in enumerate(sim.actuators):
+                r = a.moment_arm(float(sim.data.qpos[1 + j]))
+                reading[j] += a.area_a * r * u[1 + j] / 100
+                torque[j] += a.force() * r / 100
+        errs[signal] = (reading - torque) / np.maximum(np.abs(torque), 50.0)  # J4 holds ~0 Nm
+    assert np.all(np.abs(errs["load"]) < 0.03), errs["load"]
+    assert np.all(np.abs(errs["differential"][:2]) > 0.2), errs["differential"]  # J2, J3: the p_B level
+    assert abs(errs["differential"][2]) < 0.03  # J4 vane: Δp is the load pressure
+
+
+def test_actuation_signal_is_validated_and_recorded():
+    import pytest
+
+    with pytest.raises(ValueError, match="actuation_signal"):
+        sim_module.SimConfig(actuation_signal="chamber")
+    from fdn_env.dataset import simulate_episode
+
+    ep = simulate_episode(seed=2, session="soft", seconds=1.0, config={"actuation_signal": "load"})
+    assert ep.metadata["u_kind"] == "load_pressure_pa"
+    assert simulate_episode(seed=2, session="soft", seconds=1.0).metadata["u_kind"] == "differential_pressure_pa"

@@ -1,7 +1,8 @@
 """``fdn simulate``: generate a simulated episode dataset (default: the paper's 6 soft + 6 stiff layout).
 
     fdn simulate --out DIR [--episodes N] [--session soft|stiff] [--seconds S] [--seed K] [--workers W]
-                 [--backend process|ray] [--video PATH] [--video-seconds S] [--no-progress] [--no-summary]
+                 [--backend process|ray] [--actuation-signal differential|load] [--video PATH]
+                 [--video-seconds S] [--no-progress] [--no-summary]
 
 Without ``--seconds`` the episode durations follow the scripted operator's plan (150-600 s). Writes the episode
 files, ``manifest.json``, ``summary.json``/``summary.md`` (Table-I-style summary and band energy shares) and
@@ -42,6 +43,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="run the episodes in a local process pool (default) or as Ray tasks (needs the 'ray' extra; uses the "
         "cluster RAY_ADDRESS names, else starts a local Ray instance); the files are identical",
     )
+    parser.add_argument(
+        "--actuation-signal", choices=("differential", "load"), default="differential",
+        help="what the J2-J4 pressure channels u record: differential pressure p_A - p_B (default, as in the paper) "
+        "or the load pressure p_A - (A_B/A_A) p_B from two chamber transducers (the cylinders' force / A_A)",
+    )
     parser.add_argument("--video", default=None, metavar="PATH", help="also write a short .mp4 or .gif of an episode")
     parser.add_argument("--video-seconds", type=float, default=10.0, help="video length in s (default 10)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -68,13 +74,21 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"fdn simulate: {exc}", file=sys.stderr)
         return 2
+    episode_fn = None
+    if args.actuation_signal != "differential":
+        import functools
+
+        from fdn_env.dataset import simulate_episode
+
+        episode_fn = functools.partial(simulate_episode, config={"actuation_signal": args.actuation_signal})
     result = generate_dataset(
         args.out,
         specs,
         workers=args.workers,
+        episode_fn=episode_fn,
         progress=not args.no_progress,
         summary=not args.no_summary,
-        info={"command": "fdn simulate", "base_seed": args.seed},
+        info={"command": "fdn simulate", "base_seed": args.seed, "actuation_signal": args.actuation_signal},
         backend=args.backend,
     )
     print(

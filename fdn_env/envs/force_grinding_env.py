@@ -18,7 +18,8 @@ true-force P controller.
   =====================  =====  ======  ====================================================================
   ``q``                  (6,)   rad     joint positions J1..J6
   ``qvel``               (6,)   rad/s   joint velocities
-  ``dp``                 (6,)   Pa      joint differential pressures (the actuation signal ``u``)
+  ``dp``                 (6,)   Pa      joint differential pressures (the actuation signal ``u``; load pressures
+                                       with ``sim_config={"actuation_signal": "load"}``)
   ``tool_position``      (3,)   m       drum centre, base frame
   ``depth_error``        (1,)   m       ``target_depth`` − current cut depth (target: the start depth by default)
   ``force_setpoint``     (1,)   N       the episode's normal-force set-point, in [0, ``setpoint_range[1]``]
