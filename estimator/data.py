@@ -25,6 +25,8 @@ import torch
 __all__ = [
     "NormStats",
     "EpisodeArrays",
+    "DEFAULT_U_KIND",
+    "common_u_kind",
     "EpisodeSplit",
     "WindowBatch",
     "WindowDataset",
@@ -45,6 +47,22 @@ N_WRENCH = 6
 # ----------------------------------------------------------------------------------------------
 
 
+#: what ``u`` is when an episode does not say (the paper's differential pressures, the authors' recordings)
+DEFAULT_U_KIND = "differential_pressure_pa"
+
+
+def common_u_kind(episodes: Sequence[EpisodeArrays], where: str) -> str:
+    """The one ``u_kind`` of ``episodes``; a ValueError naming the episodes when they mix (Δp with load pressure
+    would train one map on two different signals)."""
+    kinds: dict[str, list[str]] = {}
+    for e in episodes:
+        kinds.setdefault(e.u_kind, []).append(e.name)
+    if len(kinds) > 1:
+        detail = "; ".join(f"{k}: {v}" for k, v in sorted(kinds.items()))
+        raise ValueError(f"{where}: the episodes' actuation signals differ (u_kind) — {detail}")
+    return next(iter(kinds), DEFAULT_U_KIND)
+
+
 @dataclass
 class EpisodeArrays:
     """One episode in model-ready physical units.
@@ -56,6 +74,7 @@ class EpisodeArrays:
         wrench: (N, 6) processed base-frame wrench (N, Nm).
         u_offset: (n,) actuation offset the preprocessing subtracted (give it to an online estimator to
             reproduce ``x``), or None.
+        u_kind: what ``u`` is (the episode metadata's ``u_kind``; :data:`DEFAULT_U_KIND` when it says nothing).
     """
 
     name: str
@@ -63,6 +82,7 @@ class EpisodeArrays:
     x: np.ndarray
     wrench: np.ndarray
     u_offset: np.ndarray | None = None
+    u_kind: str = "differential_pressure_pa"
 
     def __post_init__(self) -> None:
         if self.x.ndim != 2 or self.x.shape[1] % 5 != 0:
@@ -112,7 +132,8 @@ def prepare_dataset(dataset, names: Sequence[str] | None = None) -> list[Episode
         episode = dataset[i]
         prepared = preprocess_episode(episode)
         session = str(entry.get("session", episode.metadata.get("session", "")))
-        out.append(EpisodeArrays(name, session, prepared.x, prepared.wrench, prepared.u_offset))
+        u_kind = str(episode.metadata.get("u_kind") or DEFAULT_U_KIND)
+        out.append(EpisodeArrays(name, session, prepared.x, prepared.wrench, prepared.u_offset, u_kind))
     return out
 
 

@@ -335,7 +335,7 @@ def evaluate_checkpoint(
     limits each episode to its centred segment. Writes ``metrics.json`` and ``reconstruction.png`` into
     ``out_dir`` when given.
     """
-    from estimator.data import prepare_dataset, select, split_episodes
+    from estimator.data import common_u_kind, prepare_dataset, select, split_episodes
     from estimator.episodes import load_dataset
 
     forecaster = Forecaster.from_checkpoint(checkpoint)
@@ -349,6 +349,10 @@ def evaluate_checkpoint(
     else:
         episodes = prepare_dataset(dataset, names=list(test_episodes))
         episodes = select(episodes, list(test_episodes))
+    kind = common_u_kind(episodes, f"evaluate {checkpoint} on {data_dir}")
+    if kind != forecaster.u_kind:
+        raise ValueError(f"evaluate: checkpoint {checkpoint} was trained on u_kind {forecaster.u_kind!r}, the episodes "
+                         f"of {data_dir} record {kind!r} — an estimator must be fed the signal it was trained on")
     result = evaluate_forecaster(forecaster, episodes, delays_ms, batch_size=batch_size, progress=progress,
                                  segment_s=segment_s, all_horizons=all_horizons)
     if out_dir is not None:

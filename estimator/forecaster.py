@@ -97,6 +97,14 @@ class Forecaster:
         """Sample period in s."""
         return 1.0 / self.fs_hz
 
+    @property
+    def u_kind(self) -> str:
+        """What the actuation input ``u`` must be (the training data's ``u_kind``; checkpoints written before it
+        was recorded were trained on differential pressure)."""
+        from estimator.data import DEFAULT_U_KIND
+
+        return str(self.meta.get("train_state", {}).get("u_kind") or DEFAULT_U_KIND)
+
     def horizon_index(self, t_delay_s: float) -> int:
         """Horizon index ``round(t_delay/dt) - 1`` of the prediction for ``t + t_delay`` (0-based)."""
         steps = int(round(t_delay_s * self.fs_hz))

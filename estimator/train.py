@@ -36,9 +36,11 @@ import torch
 
 from estimator.checkpoint import load_checkpoint, load_training_state, save_checkpoint
 from estimator.data import (
+    DEFAULT_U_KIND,
     EpisodeArrays,
     WindowDataset,
     WindowLoader,
+    common_u_kind,
     compute_norm_stats,
     prepare_dataset,
     select,
@@ -304,7 +306,13 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         say(f"prepared {len(episodes)} episodes from {cfg.data_dir} in {time.perf_counter() - t0:.1f} s")
     split = _load_split(cfg, episodes)
     train_eps, test_eps = select(episodes, split.train), select(episodes, split.test)
+    u_kind = common_u_kind(train_eps + test_eps, "fdn train")
     init = _load_init(cfg, spec) if cfg.init_checkpoint else None
+    if init is not None:
+        init_kind = init.meta.get("train_state", {}).get("u_kind", DEFAULT_U_KIND)
+        if init_kind != u_kind:
+            raise ValueError(f"fdn train --init {cfg.init_checkpoint}: the checkpoint was trained on u_kind "
+                             f"{init_kind!r}, the data {cfg.data_dir} records {u_kind!r}")
     if init is not None:
         stats = init.norm_stats
         say(f"fine-tuning from {cfg.init_checkpoint} ({init.directory}): its weights, model config and "
@@ -431,7 +439,7 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         scalars.add({f"epoch/{k}": v for k, v in record.items() if k not in ("epoch", "step")}, step)
         say(f"epoch {epoch + 1}: loss {record['loss']:.4f}, {record['samples_per_s']:.0f} samples/s, {elapsed:.0f} s")
         train_state = {"epoch": epoch + 1, "step": step, "total_steps": total_steps, "history": history,
-                       "seed": cfg.seed, "split": split.to_dict(), "train_config": cfg.to_dict(),
+                       "seed": cfg.seed, "split": split.to_dict(), "train_config": cfg.to_dict(), "u_kind": u_kind,
                        "n_train_windows": len(train_windows)}
         if init is not None:
             train_state["init"] = {"checkpoint": str(cfg.init_checkpoint), "directory": str(init.directory),

@@ -61,6 +61,7 @@ from estimator.sources import GuardedSource, make_source
 
 __all__ = [
     "WRENCH_BOUND",
+    "check_u_kind",
     "WRENCH_KEYS",
     "EnvAdapter",
     "WrenchObservation",
@@ -287,6 +288,25 @@ def _make_source(source: Any, n_streams: int, horizons_s: Sequence[float], sourc
     return GuardedSource(built)
 
 
+def check_u_kind(env: Any, source: Any) -> None:
+    """A learned source must be fed the actuation signal it was trained on: compare the env's ``u_kind`` (Δp or
+    load pressure; envs without one are not checked) with the forecaster's (also the primary of a fused source)."""
+    base = getattr(env, "unwrapped", env)
+    env_kind = getattr(base, "u_kind", None)
+    if env_kind is None and hasattr(env, "get_attr"):  # SB3 VecEnv
+        try:
+            env_kind = env.get_attr("u_kind", indices=[0])[0]
+        except Exception:  # no such attribute
+            env_kind = None
+    inner = getattr(source, "source", source)  # a GuardedSource or the source itself
+    learned = getattr(inner, "forecaster", None) or getattr(getattr(inner, "primary", None), "forecaster", None)
+    kind = getattr(learned, "u_kind", None)
+    if env_kind is not None and kind is not None and env_kind != kind:
+        raise ValueError(f"the wrench source's estimator was trained on u_kind {kind!r}, but the env's dp "
+                         f"observation is {env_kind!r}; train it on episodes of that signal (fdn simulate "
+                         "--actuation-signal) or set the env's sim_config actuation_signal to match")
+
+
 def _require_measurement(source: GuardedSource, meas: np.ndarray | None, adapter: EnvAdapter) -> None:
     if source.privileged and (meas is None or not np.isfinite(meas).any()):
         raise ValueError(
@@ -327,6 +347,7 @@ class WrenchObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                                                  source_kwargs=dict(source_kwargs or {}))
         gym.Wrapper.__init__(self, env)
         self.source = _make_source(source, 1, horizons_s, source_kwargs, _static_seconds(env))
+        check_u_kind(env, self.source)
         self.horizons_s = self.source.horizons_s
         self._builder = _Builder(adapter or EnvAdapter(), env.observation_space, len(self.horizons_s), flatten,
                                  wrench_bound)
@@ -398,6 +419,7 @@ class VecWrenchObservation(_vec_env_wrapper_base()):
                  adapter: EnvAdapter | None = None, source_kwargs: Mapping | None = None,
                  wrench_bound: Any = None) -> None:
         source_obj = _make_source(source, venv.num_envs, horizons_s, source_kwargs, _static_seconds(venv))
+        check_u_kind(venv, source_obj)
         builder = _Builder(adapter or EnvAdapter(), venv.observation_space, len(source_obj.horizons_s), flatten,
                            wrench_bound)
         super().__init__(venv, observation_space=builder.space)
@@ -495,8 +517,9 @@ class VectorWrenchObservation(gym.vector.VectorWrapper):
                  flatten: bool = False, adapter: EnvAdapter | None = None, source_kwargs: Mapping | None = None,
                  wrench_bound: Any = None) -> None:
         super().__init__(env)
-        self.source = _make_source(source, env.num_envs, horizons_s, source_kwargs,
-                                   _static_seconds(getattr(env, "envs", [env])[0] if hasattr(env, "envs") else env))
+        first = getattr(env, "envs", [env])[0] if hasattr(env, "envs") else env
+        self.source = _make_source(source, env.num_envs, horizons_s, source_kwargs, _static_seconds(first))
+        check_u_kind(first, self.source)
         self.horizons_s = self.source.horizons_s
         self._builder = _Builder(adapter or EnvAdapter(), env.single_observation_space, len(self.horizons_s),
                                  flatten, wrench_bound)

@@ -303,6 +303,7 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
     """Factory env -> wrench source (guarded, with the configured dropout) for row ``name``."""
     import policies  # noqa: F401  (registers "observer" and "fused")
     from estimator.sources import make_source
+    from fdn_env.wrappers import check_u_kind
 
     hs = (float(cfg.fdn_horizon_s),)
 
@@ -322,6 +323,7 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
             extra = {"forecaster": cfg.checkpoint} if cfg.fused_primary == "fdn" else {}
             src = make_source("fused", primary=cfg.fused_primary, horizons_s=hs, static_s=static_s,
                               config=dict(cfg.fusion), **extra)
+            check_u_kind(env, src)
             # the dropout hits the learned estimator only: the fusion coasts on the observer
             src.primary = _dropped(cfg, src.primary, dt)
             return _guard(src)
@@ -332,6 +334,7 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
                 src = make_source(name, horizons_s=hs, static_s=static_s)
             except TypeError:
                 src = make_source(name)
+        check_u_kind(env, src)  # a learned source must get the signal it was trained on
         return _guard(_dropped(cfg, src, dt))
 
     return make

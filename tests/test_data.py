@@ -172,3 +172,14 @@ def test_prepare_dataset_reads_records(tmp_path) -> None:
     assert arrays[0].u_offset.shape == (6,)
     only = prepare_dataset(load_dataset(tmp_path), names=["ep2"])
     assert [a.name for a in only] == ["ep2"]
+
+
+def test_mixed_actuation_signals_are_refused_by_name():
+    from estimator.data import DEFAULT_U_KIND, EpisodeArrays, common_u_kind
+
+    x, w = np.zeros((10, 30)), np.zeros((10, 6))
+    a = EpisodeArrays("soft-1", "soft", x, w)
+    b = EpisodeArrays("load-1", "soft", x, w, u_kind="load_pressure_pa")
+    assert common_u_kind([a], "t") == DEFAULT_U_KIND and common_u_kind([b], "t") == "load_pressure_pa"
+    with pytest.raises(ValueError, match=r"u_kind.*load-1"):
+        common_u_kind([a, b], "fdn train")

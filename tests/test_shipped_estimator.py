@@ -57,3 +57,21 @@ def test_tampered_copy_of_the_shipped_checkpoint_is_refused(tmp_path):
     (copy / "checkpoint.json").write_text(json.dumps(doc))
     with pytest.raises(CheckpointError, match="std_o|norm_stats"):
         load_checkpoint(copy)
+
+
+def test_default_refuses_to_score_load_pressure_episodes(tmp_path):
+    """The shipped FDN learned differential pressure: evaluating it on episodes recorded with the load pressure is
+    refused before any scoring, naming both signals."""
+    import functools
+
+    from estimator.evaluate import evaluate_checkpoint
+    from fdn_env.dataset import simulate_episode
+    from fdn_env.generate import EpisodeSpec, generate_dataset
+
+    assert estimator.load("default").u_kind == "differential_pressure_pa"
+    names = [("soft-1", "soft"), ("soft-4", "soft"), ("stiff-3", "stiff"), ("stiff-6", "stiff")]  # its test split
+    specs = [EpisodeSpec(n, s, 10 + i, 0.3) for i, (n, s) in enumerate(names)]
+    fn = functools.partial(simulate_episode, config={"actuation_signal": "load"})
+    generate_dataset(tmp_path / "load", specs, workers=1, episode_fn=fn, progress=False, summary=False)
+    with pytest.raises(ValueError, match="differential_pressure_pa.*load_pressure_pa"):
+        evaluate_checkpoint("default", tmp_path / "load", progress=False)

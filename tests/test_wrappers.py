@@ -337,3 +337,11 @@ def test_named_sources_use_the_envs_static_phase_for_their_offset_window():
     while not isinstance(explicit, WrenchObservation):
         explicit = explicit.env
     assert explicit.source.static_s == 0.2
+
+
+def test_an_estimator_trained_on_differential_pressure_refuses_a_load_pressure_env():
+    """The shipped FDN learned Δp; an env whose ``dp`` is the load pressure would feed it another signal."""
+    with pytest.raises(ValueError, match="u_kind"):
+        gym.make("fdn_env/ForceGrinding-v0", sim_config={"actuation_signal": "load"}, wrench_source="fdn")
+    env = gym.make("fdn_env/ForceGrinding-v0", wrench_source="sensor", sim_config={"actuation_signal": "load"})
+    env.close()  # a sensor source has no training signal to mismatch

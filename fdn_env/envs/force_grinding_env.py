@@ -250,6 +250,14 @@ class ForceGrindingEnv(gym.Env):
 
     # ------------------------------------------------------------------------------------------------------
     @property
+    def u_kind(self) -> str:
+        """What the ``dp`` observation (an estimator's ``u``) is: ``"differential_pressure_pa"`` or
+        ``"load_pressure_pa"`` (``sim_config={"actuation_signal": "load"}``)."""
+        from fdn_env.sim import U_KINDS
+
+        return U_KINDS[self.sim.config.actuation_signal]
+
+    @property
     def force_setpoint(self) -> float:
         """The current episode's normal-force set-point, N."""
         return self._setpoint

@@ -196,6 +196,14 @@ class GrindingEnv(gym.Env):
         lo, hi = self._workspace_bounds
         return not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1] and lo[2] <= z <= hi[2])
 
+    @property
+    def u_kind(self) -> str:
+        """What the ``dp`` observation (an estimator's ``u``) is: ``"differential_pressure_pa"`` or
+        ``"load_pressure_pa"`` (``sim_config={"actuation_signal": "load"}``)."""
+        from fdn_env.sim import U_KINDS
+
+        return U_KINDS[self.sim.config.actuation_signal]
+
     @staticmethod
     def _finite(s: Any) -> bool:
         """True when every reading of ``s`` is finite (one reduction over all channels)."""
