@@ -1,13 +1,15 @@
 """Controller + Kalman-filter step time, observer accuracy, and closed-loop wall time per wrench source.
 
     python benchmarks/bench_controller.py [--checkpoint default|DIR] [--seconds 10] [--episodes 2] [--steps 5000]
+                                          [--actuation-signal differential|load] [--parts step observer wall]
 
 1. **Step time** (the issue's budget: ≤ 1 ms excluding the estimator): ``ImpedanceController.predict`` plus the
    ``FusedSource`` filter step (predict + update with both measurements, NIS) fed by precomputed inner estimates,
    so only the controller and the fusion are timed; the observer and FDN steps are timed separately.
 2. **Observer accuracy**: the model observer run alongside the true sensor in closed loop (impedance controller on
    the sensor) on ForceGrinding-v0; rms error, bias and correlation of fx, fz, my against the true wrench in
-   contact, per session.
+   contact, per session. ``--actuation-signal load``: the env records the load pressure and the observer reads it
+   (``pressure_model="load"``) — the figures its std for that signal comes from (``policies.observer.LOAD_STD``).
 3. **Closed-loop wall time / simulated time** per row (sensor, delayed, observer, open loop, and fdn/fused when the
    FDN checkpoint loads), one 1-thread process.
 """
@@ -86,14 +88,16 @@ def bench_step(steps: int) -> None:
     print(f"[step] model observer (estimator, excluded from the budget): {(time.perf_counter() - t0):.3f} ms per step")
 
 
-def bench_observer(episodes: int, seconds: float) -> None:
+def bench_observer(episodes: int, seconds: float, signal: str = "differential") -> None:
+    env_kwargs = {} if signal == "differential" else {"sim_config": {"actuation_signal": signal}}
+    obs_cfg = {} if signal == "differential" else {"pressure_model": "load"}
     for session in ("soft", "stiff"):
-        env = _make_env(ClosedLoopConfig(episode_seconds=seconds), session)
+        env = _make_env(ClosedLoopConfig(episode_seconds=seconds, env_kwargs=env_kwargs), session)
         ctrl = ImpedanceController.from_config(env=env)
         errs, truths = [], []
         for seed in range(episodes):
             sensor = make_source("sensor", static_s=env.unwrapped.static_seconds)
-            obs_src = ObserverSource(1, static_s=env.unwrapped.static_seconds)
+            obs_src = ObserverSource(1, config=obs_cfg, static_s=env.unwrapped.static_seconds)
             log = []
 
             class Both:
@@ -117,8 +121,8 @@ def bench_observer(episodes: int, seconds: float) -> None:
             truths.append(a[v][:, [0, 2, 4]])
         e, t = np.concatenate(errs), np.concatenate(truths)
         corr = [np.corrcoef(t[:, k], t[:, k] + e[:, k])[0, 1] for k in range(3)]
-        print(f"[observer] {session}: rms error fx/fz/my {np.sqrt((e**2).mean(0)).round(1).tolist()} N|Nm, bias "
-              f"{e.mean(0).round(1).tolist()}, truth rms {np.sqrt((t**2).mean(0)).round(1).tolist()}, correlation "
+        print(f"[observer, {signal}] {session}: rms error fx/fz/my {np.sqrt((e**2).mean(0)).round(1).tolist()} N|Nm, "
+              f"bias {e.mean(0).round(1).tolist()}, truth rms {np.sqrt((t**2).mean(0)).round(1).tolist()}, correlation "
               f"{np.round(corr, 2).tolist()} ({episodes} episodes x {seconds:.0f} s)")
         env.close()
 
@@ -147,6 +151,10 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--episodes", type=int, default=2)
     parser.add_argument("--steps", type=int, default=5000)
+    parser.add_argument("--actuation-signal", choices=("differential", "load"), default="differential",
+                        help="what the env's pressure channels record (and the observer reads) in [observer]")
+    parser.add_argument("--parts", nargs="+", choices=("step", "observer", "wall"),
+                        default=["step", "observer", "wall"])
     args = parser.parse_args()
     try:
         import torch
@@ -154,9 +162,12 @@ def main() -> None:
         torch.set_num_threads(1)
     except ImportError:
         pass
-    bench_step(args.steps)
-    bench_observer(args.episodes, args.seconds)
-    bench_wall(args.checkpoint, args.seconds)
+    if "step" in args.parts:
+        bench_step(args.steps)
+    if "observer" in args.parts:
+        bench_observer(args.episodes, args.seconds, args.actuation_signal)
+    if "wall" in args.parts:
+        bench_wall(args.checkpoint, args.seconds)
 
 
 if __name__ == "__main__":

@@ -67,7 +67,7 @@ from fdn_env.arm_model import HYDRAULIC_JOINTS, ArmGeometry, build_model
 from fdn_env.hydraulics import P_TANK, HydraulicActuator, SupplyParams, default_actuator_params
 from policies._protocol import WrenchEstimate, stream_mask
 
-__all__ = ["ObserverConfig", "WrenchObserver", "ObserverSource", "OBSERVED_COMPONENTS", "DEFAULT_STD"]
+__all__ = ["ObserverConfig", "WrenchObserver", "ObserverSource", "OBSERVED_COMPONENTS", "DEFAULT_STD", "LOAD_STD"]
 
 #: wrench components (indices into fx, fy, fz, mx, my, mz) that J2–J4 observe
 OBSERVED_COMPONENTS = (0, 2, 4)
@@ -76,6 +76,10 @@ OBSERVED_COMPONENTS = (0, 2, 4)
 #: both sessions: ≈ 265 N, 100 N, 80 Nm; ``benchmarks/bench_controller.py`` prints the current figures), for the
 #: unobservable fy, mx, mz the prior ``estimator.sources.PRIOR_STD``
 DEFAULT_STD = (270.0, 150.0, 110.0, 50.0, 85.0, 50.0)
+#: the same for ``pressure_model="load"`` on an env that records the load pressure (``python
+#: benchmarks/bench_controller.py --parts observer --episodes 3 --actuation-signal load``: fx/fz/my ≈ 100, 42, 60 with
+#: biases of a few N — the chamber-pressure level was the Δp observer's dominant error)
+LOAD_STD = (100.0, 150.0, 45.0, 50.0, 60.0, 50.0)
 
 
 @dataclass(frozen=True)
@@ -95,7 +99,8 @@ class ObserverConfig:
         coulomb: add the nominal Coulomb seal friction to the model torque.
         output_hz: optional 2nd-order Butterworth low-pass of the wrench estimate, Hz (0 disables).
         static_s: tare window at the start of each stream, s.
-        std: (6,) reported std per component, N / Nm.
+        std: (6,) reported std per component, N / Nm (None: :data:`DEFAULT_STD`, or :data:`LOAD_STD` for
+            ``pressure_model="load"``).
         invalid_std_factor: std multiplier while the input is invalid (held).
         horizons_s: forecast horizons of the source protocol, s (the estimate is held constant over them).
     """
@@ -112,7 +117,7 @@ class ObserverConfig:
     coulomb: bool = True
     output_hz: float = 0.0
     static_s: float = 1.0
-    std: tuple[float, ...] = DEFAULT_STD
+    std: tuple[float, ...] | None = None
     invalid_std_factor: float = 3.0
     horizons_s: tuple[float, ...] = (0.1,)
 
@@ -128,6 +133,8 @@ class ObserverConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"ObserverConfig.{name} must be a finite number >= 0, got {v!r}")
+        if self.std is None:  # the calibrated level of this input signal
+            object.__setattr__(self, "std", LOAD_STD if self.pressure_model == "load" else DEFAULT_STD)
         std = np.asarray(self.std, dtype=float)
         if std.shape != (6,) or not np.all(np.isfinite(std)) or np.any(std <= 0):
             raise ValueError(f"ObserverConfig.std must be 6 finite values > 0, got {self.std!r}")

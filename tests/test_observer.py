@@ -118,3 +118,12 @@ def test_runs_on_simulated_grinding_with_finite_output():
         obs, _, term, trunc, info = env.step(np.array([0.4], dtype=np.float32))
         done = term or trunc
     assert est is not None and est.valid[0] and np.all(np.isfinite(est.mean))
+
+
+def test_the_observer_std_defaults_to_the_level_of_its_input_signal():
+    from policies.observer import DEFAULT_STD, LOAD_STD
+
+    assert ObserverConfig().std == DEFAULT_STD
+    assert ObserverConfig(pressure_model="load").std == LOAD_STD
+    assert ObserverConfig(pressure_model="load", std=(1.0,) * 6).std == (1.0,) * 6
+    assert LOAD_STD[2] < DEFAULT_STD[2] / 2  # the measured level: Δp's dominant error was the pressure level
