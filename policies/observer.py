@@ -100,7 +100,8 @@ class ObserverConfig:
         output_hz: optional 2nd-order Butterworth low-pass of the wrench estimate, Hz (0 disables).
         static_s: tare window at the start of each stream, s.
         std: (6,) reported std per component, N / Nm (None: :data:`DEFAULT_STD`, or :data:`LOAD_STD` for
-            ``pressure_model="load"``).
+            ``pressure_model="load"``; resolved at construction, so ``dataclasses.replace`` of the pressure model
+            keeps the old level unless it is given ``std=None`` too).
         invalid_std_factor: std multiplier while the input is invalid (held).
         horizons_s: forecast horizons of the source protocol, s (the estimate is held constant over them).
     """
