@@ -98,8 +98,12 @@ class FusionConfig:
             ``delay_s`` for a zero-order-hold source — one with ``privileged`` True, i.e. the sensor).
         observer_noise_std: observer measurement noise std (fx, fz, my) about its bias, N | Nm (None: half the
             observer source's reported std).
-        bias_noise: random-walk std of the observer bias per √s (fx, fz, my), N/√s | Nm/√s.
-        initial_bias_std: initial std of the observer bias (fx, fz, my), N | Nm (None: the observer's reported std).
+        bias_state: which source's slowly varying bias on fx, fz, my the filter estimates: ``"observer"`` (the Δp
+            observer, whose chamber-pressure-level guess drifts) or ``"primary"`` (the learned estimate — right when
+            the observer reads the load pressure and is the unbiased one).
+        bias_noise: random-walk std of that bias per √s (fx, fz, my), N/√s | Nm/√s.
+        initial_bias_std: initial std of that bias (fx, fz, my), N | Nm (None: the observer's reported std, or for
+            ``bias_state="primary"`` the prior).
         initial_rate_std: initial std of ẇ, N/s | Nm/s.
         prior_std: std reported before the filter is initialised, N | Nm.
         max_coast_s: the estimate stays ``valid`` this long without any measurement, s.
@@ -115,6 +119,7 @@ class FusionConfig:
     observer_lag_s: float = 0.04
     primary_lead_s: float | None = None
     observer_noise_std: tuple[float, float, float] | None = None
+    bias_state: str = "observer"
     bias_noise: tuple[float, float, float] = (20.0, 20.0, 5.0)
     initial_bias_std: tuple[float, float, float] | None = None
     initial_rate_std: tuple[float, ...] | float = (500.0, 500.0, 500.0, 50.0, 50.0, 50.0)
@@ -135,6 +140,8 @@ class FusionConfig:
             raise ValueError(f"FusionConfig.primary_horizon must be an index >= 0, got {self.primary_horizon!r}")
         for name in ("rate_noise", "std_floor", "initial_rate_std", "prior_std"):
             _six(getattr(self, name), name)
+        if self.bias_state not in ("observer", "primary"):
+            raise ValueError(f"FusionConfig.bias_state must be 'observer' or 'primary', got {self.bias_state!r}")
         if self.fluctuation_std is not None:
             _six(self.fluctuation_std, "fluctuation_std", positive=False)
             if np.any(np.asarray(self.fluctuation_std, dtype=float) < 0):
@@ -268,16 +275,20 @@ class FusedSource:
         self._prior = _six(cfg.prior_std, "prior_std")
         self._rate0 = _six(cfg.initial_rate_std, "initial_rate_std")
         lead = self.primary_lead_s
-        self._H_primary = np.hstack([np.eye(6), lead * np.eye(6), np.zeros((6, 3))])
         sel = np.zeros((3, 6))
         sel[np.arange(3), OBSERVED] = 1.0
-        self._H_obs = np.hstack([sel, -cfg.observer_lag_s * sel, np.eye(3)])
+        on_primary = cfg.bias_state == "primary"
+        self._H_primary = np.hstack([np.eye(6), lead * np.eye(6), sel.T if on_primary else np.zeros((6, 3))])
+        self._H_obs = np.hstack([sel, -cfg.observer_lag_s * sel, np.zeros((3, 3)) if on_primary else np.eye(3)])
         obs_std = (np.asarray(self.observer.config.std, dtype=np.float64)[list(OBSERVED)]
                    if self.observer is not None and hasattr(self.observer, "config")
                    else self._prior[list(OBSERVED)])
         self._obs_noise = (0.5 * obs_std if cfg.observer_noise_std is None
                            else np.asarray(cfg.observer_noise_std, dtype=np.float64))
-        self._bias0 = obs_std if cfg.initial_bias_std is None else np.asarray(cfg.initial_bias_std, dtype=np.float64)
+        if cfg.initial_bias_std is not None:
+            self._bias0 = np.asarray(cfg.initial_bias_std, dtype=np.float64)
+        else:
+            self._bias0 = self._prior[list(OBSERVED)] if on_primary else obs_std
         self._max_coast = max(int(round(cfg.max_coast_s / dt)), 1)
         self.filters = [self._new_filter() for _ in range(self.n_streams)]
         self._init = np.zeros(self.n_streams, dtype=bool)

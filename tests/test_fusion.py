@@ -183,3 +183,22 @@ def test_registered_fused_source_with_sensor_primary():
     for k in range(40):
         est = fused.update(q, u, np.array([[1.0, 0.0, -100.0 if k > 20 else 0.0, 0.0, 0.0, 0.0]]))
     assert est.valid[0] and est.mean.shape == (1, 1, 6) and est.mean[0, 0, 2] < -50.0
+
+
+def test_bias_state_on_the_primary_trusts_an_unbiased_observer_for_the_level():
+    """A learned primary reading fz 40 N high and an unbiased (noisy) observer: with the bias state on the observer
+    (the Δp setting) the fused level follows the primary; on the primary (the load-pressure setting) the observer
+    pins the level and the primary's bias is estimated."""
+    bias = np.array([0.0, 0.0, 40.0, 0.0, 0.0, 0.0])
+    fz = {}
+    for state in ("observer", "primary"):
+        primary = FakeSource(lambda k: TRUTH + bias, [15, 15, 15, 3, 3, 3], seed=21, horizons_s=(0.0,))
+        observer = FakeSource(_const(TRUTH), [60, 150, 60, 50, 20, 50], seed=22, observed=(0, 2, 4))
+        cfg = FusionConfig(bias_state=state, fluctuation_std=0.0, std_floor=0.1, observer_lag_s=0.0,
+                           observer_noise_std=(60.0, 60.0, 20.0), rate_noise=50.0)
+        ests = _run(FusedSource(primary, observer, config=cfg), 3000)
+        fz[state] = np.mean([e.mean[0, 0, 2] for e in ests[-1000:]]) - TRUTH[2]
+    assert abs(fz["observer"] - 40.0) < 10.0
+    assert abs(fz["primary"]) < 10.0
+    with pytest.raises(ValueError, match="bias_state"):
+        FusionConfig(bias_state="both")
