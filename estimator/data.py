@@ -22,11 +22,14 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from estimator.episodes import DEFAULT_U_KIND
+
 __all__ = [
     "NormStats",
     "EpisodeArrays",
     "DEFAULT_U_KIND",
     "common_u_kind",
+    "checkpoint_u_kind",
     "EpisodeSplit",
     "WindowBatch",
     "WindowDataset",
@@ -47,10 +50,6 @@ N_WRENCH = 6
 # ----------------------------------------------------------------------------------------------
 
 
-#: what ``u`` is when an episode does not say (the paper's differential pressures, the authors' recordings)
-DEFAULT_U_KIND = "differential_pressure_pa"
-
-
 def common_u_kind(episodes: Sequence[EpisodeArrays], where: str) -> str:
     """The one ``u_kind`` of ``episodes``; a ValueError naming the episodes when they mix (Δp with load pressure
     would train one map on two different signals)."""
@@ -61,6 +60,12 @@ def common_u_kind(episodes: Sequence[EpisodeArrays], where: str) -> str:
         detail = "; ".join(f"{k}: {v}" for k, v in sorted(kinds.items()))
         raise ValueError(f"{where}: the episodes' actuation signals differ (u_kind) — {detail}")
     return next(iter(kinds), DEFAULT_U_KIND)
+
+
+def checkpoint_u_kind(meta: dict) -> str:
+    """The ``u_kind`` a checkpoint was trained on (its train state; checkpoints written before it was recorded were
+    trained on differential pressure)."""
+    return str(meta.get("train_state", {}).get("u_kind") or DEFAULT_U_KIND)
 
 
 @dataclass
@@ -82,7 +87,7 @@ class EpisodeArrays:
     x: np.ndarray
     wrench: np.ndarray
     u_offset: np.ndarray | None = None
-    u_kind: str = "differential_pressure_pa"
+    u_kind: str = DEFAULT_U_KIND
 
     def __post_init__(self) -> None:
         if self.x.ndim != 2 or self.x.shape[1] % 5 != 0:

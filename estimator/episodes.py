@@ -33,6 +33,7 @@ import numpy as np
 from estimator._version import __version__
 
 __all__ = [
+    "DEFAULT_U_KIND",
     "EPISODE_SUFFIX",
     "atomic_write_text",
     "canonical_safetensors",
@@ -50,6 +51,10 @@ __all__ = [
     "umask_file_mode",
     "manifest_entry",
 ]
+
+#: what an episode's ``u`` is when its metadata's ``u_kind`` says nothing: the paper's differential pressures (the
+#: authors' recordings, every simulated dataset before the load-pressure option)
+DEFAULT_U_KIND = "differential_pressure_pa"
 
 EPISODE_SUFFIX = ".episode.safetensors"
 MANIFEST_NAME = "manifest.json"

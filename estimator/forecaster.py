@@ -101,9 +101,9 @@ class Forecaster:
     def u_kind(self) -> str:
         """What the actuation input ``u`` must be (the training data's ``u_kind``; checkpoints written before it
         was recorded were trained on differential pressure)."""
-        from estimator.data import DEFAULT_U_KIND
+        from estimator.data import checkpoint_u_kind
 
-        return str(self.meta.get("train_state", {}).get("u_kind") or DEFAULT_U_KIND)
+        return checkpoint_u_kind(self.meta)
 
     def horizon_index(self, t_delay_s: float) -> int:
         """Horizon index ``round(t_delay/dt) - 1`` of the prediction for ``t + t_delay`` (0-based)."""

@@ -36,10 +36,10 @@ import torch
 
 from estimator.checkpoint import load_checkpoint, load_training_state, save_checkpoint
 from estimator.data import (
-    DEFAULT_U_KIND,
     EpisodeArrays,
     WindowDataset,
     WindowLoader,
+    checkpoint_u_kind,
     common_u_kind,
     compute_norm_stats,
     prepare_dataset,
@@ -309,7 +309,7 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
     u_kind = common_u_kind(train_eps + test_eps, "fdn train")
     init = _load_init(cfg, spec) if cfg.init_checkpoint else None
     if init is not None:
-        init_kind = init.meta.get("train_state", {}).get("u_kind", DEFAULT_U_KIND)
+        init_kind = checkpoint_u_kind(init.meta)
         if init_kind != u_kind:
             raise ValueError(f"fdn train --init {cfg.init_checkpoint}: the checkpoint was trained on u_kind "
                              f"{init_kind!r}, the data {cfg.data_dir} records {u_kind!r}")

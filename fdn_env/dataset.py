@@ -8,7 +8,7 @@ import numpy as np
 from estimator._version import __version__
 from estimator.episodes import Episode
 from fdn_env.operator import PHASES, ScriptedOperator
-from fdn_env.sim import U_KINDS, GrindingSimulator, SimConfig
+from fdn_env.sim import GrindingSimulator, SimConfig
 
 __all__ = ["simulate_episode", "episode_from_steps", "ROBOT_NAME", "MAX_EPISODE_S"]
 
@@ -88,7 +88,7 @@ def simulate_episode(
         "material": sp.material.as_dict(),
         "static_window_s": [0.0, float(min(plan.static_s, t[-1]))],
         "joint_names": ["J1", "J2", "J3", "J4", "J5", "J6"],
-        "u_kind": U_KINDS[sim.config.actuation_signal],
+        "u_kind": sim.u_kind,
         "plan": plan.as_dict(),
         "d_x_plan_m": plan.d_x,
         "d_z_plan_m": plan.d_z,

@@ -32,6 +32,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from estimator.episodes import DEFAULT_U_KIND
 from fdn_env import kernels as _k
 from fdn_env.arm_model import ArmGeometry, build_model, planar_forward, planar_inverse
 from fdn_env.grinding import GrindingModel
@@ -44,7 +45,7 @@ __all__ = ["SimConfig", "SimStep", "GrindingSimulator", "ACTUATION_SIGNALS", "U_
 #: what the J2–J4 pressure channels can report (``SimConfig.actuation_signal``)
 ACTUATION_SIGNALS = ("differential", "load")
 #: the episode metadata's ``u_kind`` for each
-U_KINDS = {"differential": "differential_pressure_pa", "load": "load_pressure_pa"}
+U_KINDS = {"differential": DEFAULT_U_KIND, "load": "load_pressure_pa"}
 
 _N_CH = 18  # decimated channels: ft (6), dp J2-J4 (3), hold torque J1/J5/J6 (3), contact wrench at drum (6)
 
@@ -344,6 +345,11 @@ class GrindingSimulator:
         self.t = 0.0
         self._last = self._make_step()
         return self._copy_step(self._last)
+
+    @property
+    def u_kind(self) -> str:
+        """What the pressure channels ``SimStep.dp`` (an estimator's ``u``) are: an episode's ``u_kind``."""
+        return U_KINDS[self.config.actuation_signal]
 
     def pressure_b_coefficients(self) -> np.ndarray:
         """(3,) coefficients c of the J2–J4 pressure channels ``u = p_A − c p_B``: 1 for Δp

@@ -127,6 +127,7 @@ class Row:
     make_source: Callable[[Any], Any] | None
     kind: str = "impedance"
     obs_transform: Callable[[dict], Any] | None = None
+    settings: dict[str, Any] = field(default_factory=dict)  # resolved settings its episodes depend on (resume key)
 
 
 class _Dropout:
@@ -400,7 +401,7 @@ def build_rows(cfg: ClosedLoopConfig) -> list[Row]:
         if name == "open_loop":
             rows.append(Row("open_loop", lambda env: OpenLoopFeed(env=env), None, "open_loop"))
         else:
-            rows.append(Row(name, _impedance(cfg), _source_factory(name, cfg)))
+            rows.append(Row(name, _impedance(cfg), _source_factory(name, cfg), settings=_row_settings(name, cfg)))
     return rows + _rl_rows(cfg)
 
 
@@ -447,16 +448,23 @@ def _config_key(cfg: ClosedLoopConfig) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def _row_key(key: str, row_name: str, cfg: ClosedLoopConfig) -> str:
-    """The reuse key of one row's episodes: the run's key, plus — for the fused row — the *resolved* fusion settings,
-    so that a change of the :class:`~policies.fusion.FusionConfig` defaults re-runs that row (and only it)."""
-    if row_name != "fused":
+def _row_settings(name: str, cfg: ClosedLoopConfig) -> dict[str, Any]:
+    """Resolved settings a row's episodes depend on beyond the run's config: the fused row's
+    :class:`~policies.fusion.FusionConfig` with its defaults filled in (so a changed default re-runs that row)."""
+    if name != "fused":
+        return {}
+    from policies.fusion import FusionConfig
+
+    return {"fusion": FusionConfig(**cfg.fusion).as_dict()}
+
+
+def _row_key(key: str, row: Row) -> str:
+    """The reuse key of one row's episodes: the run's key, plus the row's resolved :attr:`Row.settings`."""
+    if not row.settings:
         return key
     import hashlib
 
-    from policies.fusion import FusionConfig
-
-    resolved = json.dumps(FusionConfig(**cfg.fusion).as_dict(), sort_keys=True, default=str)
+    resolved = json.dumps(row.settings, sort_keys=True, default=str)
     return hashlib.sha256((key + resolved).encode()).hexdigest()[:16]
 
 
@@ -497,7 +505,7 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
     for row, session, seed in bar:
         stem = f"{row.name.replace(':', '_')}__{session}__{seed}"
         path = out / "episodes" / f"{stem}.json"
-        row_key = _row_key(key, row.name, cfg)
+        row_key = _row_key(key, row)
         if resume and path.is_file():
             try:
                 doc = json.loads(path.read_text(encoding="utf-8"))

@@ -22,7 +22,6 @@ import numpy as np
 from estimator._version import __version__
 from estimator.episodes import Episode
 from fdn_env.dataset import ROBOT_NAME, episode_from_steps
-from fdn_env.sim import U_KINDS
 
 __all__ = ["simulate_force_episode", "FORCE_EPISODE_SECONDS", "NOMINAL_FORCE_GAIN"]
 
@@ -99,7 +98,7 @@ def simulate_force_episode(seed: int, session: str, seconds: float | None = None
         "material": sp.material.as_dict(),
         "static_window_s": [0.0, float(min(base.static_seconds, t[-1]))],
         "joint_names": ["J1", "J2", "J3", "J4", "J5", "J6"],
-        "u_kind": U_KINDS[base.sim.config.actuation_signal],
+        "u_kind": base.sim.u_kind,
         "task": "force_grinding",
         "controller": {"kind": "true_force_pi", "gain": ctrl.gain, "kp": ctrl.kp, "ki": ctrl.ki,
                        "noise_std": noise_std, "noise_tau_s": noise_tau},

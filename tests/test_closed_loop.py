@@ -155,7 +155,11 @@ def test_resume_key_of_the_fused_row_follows_the_resolved_fusion_settings(monkey
 
     cfg = ClosedLoopConfig(rows=("sensor", "fused"))
     key = _config_key(cfg)
-    before = _row_key(key, "fused", cfg)
+
+    def row_keys():
+        return {row.name: _row_key(key, row) for row in build_rows(cfg)}
+
+    before = row_keys()["fused"]
 
     @dataclasses.dataclass(frozen=True)
     class ChangedDefaults(policies.fusion.FusionConfig):
@@ -163,5 +167,5 @@ def test_resume_key_of_the_fused_row_follows_the_resolved_fusion_settings(monkey
 
     monkeypatch.setattr(policies.fusion, "FusionConfig", ChangedDefaults)
     assert _config_key(cfg) == key
-    assert _row_key(key, "fused", cfg) != before
-    assert _row_key(key, "sensor", cfg) == key
+    assert row_keys()["fused"] != before
+    assert row_keys()["sensor"] == key

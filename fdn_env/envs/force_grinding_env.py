@@ -253,9 +253,7 @@ class ForceGrindingEnv(gym.Env):
     def u_kind(self) -> str:
         """What the ``dp`` observation (an estimator's ``u``) is: ``"differential_pressure_pa"`` or
         ``"load_pressure_pa"`` (``sim_config={"actuation_signal": "load"}``)."""
-        from fdn_env.sim import U_KINDS
-
-        return U_KINDS[self.sim.config.actuation_signal]
+        return self.sim.u_kind
 
     @property
     def force_setpoint(self) -> float:

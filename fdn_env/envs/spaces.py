@@ -9,7 +9,7 @@ field                 size   unit    meaning
 ====================  =====  ======  ==========================================================================
 ``q``                 6      rad     joint positions J1..J6 (encoder readings)
 ``qvel``              6      rad/s   joint velocities J1..J6
-``dp``                6      Pa      joint differential pressures J1..J6 (the actuation signal ``u``; J2–J3 load
+``dp``                6      Pa      joint differential pressures J1..J6 (the actuation signal ``u``; J2–J4 load
                                      pressures with ``SimConfig.actuation_signal = "load"``)
 ``tool_position``     3      m       grinder drum centre in the base frame
 ``depth_error``       1      m       target depth minus current cut depth (> 0: not deep enough yet)
