@@ -17,7 +17,8 @@ when that file exists; a run killed during training resumes from its last epoch 
 records the resolved profile, its hash, the data fingerprint and the code version; a results directory is never
 mixed with another configuration. A log goes to ``benchmark.log``.
 
-Profiles (``configs/estimator/benchmark_<name>.yaml``): ``quick``, ``standard``, ``paper``; before it starts the
+Profiles (``configs/estimator/benchmark_<name>.yaml``): ``quick``, ``standard``, ``budget`` (does the comparison
+depend on the training budget?), ``paper``; before it starts the
 benchmark prints a time estimate from training and inference throughput measured on this machine.
 """
 
@@ -60,7 +61,7 @@ __all__ = [
 
 log = logging.getLogger("estimator.benchmark")
 
-PROFILES = {name: f"estimator/benchmark_{name}.yaml" for name in ("quick", "standard", "paper")}
+PROFILES = {name: f"estimator/benchmark_{name}.yaml" for name in ("quick", "standard", "budget", "paper")}
 RESULT_FILE = "result.json"
 #: Table V rows in the paper's order (FDN's ablation names, estimator.models.fdn_config.ABLATIONS)
 ABLATION_ORDER = ("wo_fef", "wo_fef_w", "wo_fef_moe", "wo_fpf", "wo_modspec", "wo_trdhead", "wo_reshead")

@@ -145,12 +145,15 @@ def test_the_test_loader_drops_no_sample(episodes) -> None:
     assert len(windows) % 37 != 0  # the last partial batch is really there
 
 
-@pytest.mark.parametrize("name", ["quick", "standard", "paper"])
+@pytest.mark.parametrize("name", ["quick", "standard", "budget", "paper"])
 def test_shipped_profiles_load_and_meet_their_scope(name: str) -> None:
     prof = bench.load_profile(name)
     runs = bench.plan_runs(prof)
-    if name == "quick":
+    if name in ("quick", "budget"):
         assert len(prof.seeds) == 1 and "fdn" in prof.models and len(prof.models) == 5 and not prof.ablations
+        standard = bench.load_profile("standard").train
+        steps = prof.train["epochs"] * prof.train["max_steps_per_epoch"]
+        assert steps == (standard["epochs"] * standard["max_steps_per_epoch"]) * (1 if name == "quick" else 10 / 3)
     else:
         assert len(prof.models) == 11 and len(prof.ablations) == 7 and len(runs) == 18
     if name == "standard":
