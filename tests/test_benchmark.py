@@ -183,3 +183,33 @@ def test_profile_errors_name_the_key(tmp_path: Path) -> None:
     assert bench.load_profile(str(path)).ablations == ["wo_fef"]
     with pytest.raises(FileNotFoundError, match="not a shipped profile"):
         bench.load_profile("nope")
+
+
+def _fake_result(root: Path, run_id: str, model: str, steps: int, w: float, p: float) -> None:
+    groups = {"F": w, "T": w / 10, "All": w}
+    delay = {"wrmse": groups, "prmse": {"F": p, "T": p / 10, "All": p}, "crps": groups,
+             "wrmse_norm": {"All": w / 20}, "prmse_norm": {"All": p / 20}, "crps_norm": {"All": w / 20}}
+    path = root / "runs" / run_id / "seed0" / "result.json"
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"run_id": run_id, "model": model, "label": run_id.upper(), "table": "main",
+                                "train_steps": steps, "scored": {"delays": {"100": delay}}}))
+
+
+def test_compare_budgets_reads_both_directories(tmp_path: Path, capsys) -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("compare_budgets", Path(__file__).parents[1] / "benchmarks"
+                                                  / "compare_budgets.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    low, high = tmp_path / "low", tmp_path / "high"
+    _fake_result(low, "fdn", "fdn", 300, 10.0, 12.0)
+    _fake_result(low, "lstm", "lstm", 300, 10.0, 8.0)
+    _fake_result(high, "fdn", "fdn", 1000, 6.0, 8.0)
+    _fake_result(high, "lstm", "lstm", 1000, 10.0, 8.0)
+    assert mod.main([str(low), str(high)]) == 0
+    out = capsys.readouterr().out
+    assert "| FDN | 300 → 1000 | 10.00 → 6.00 |" in out
+    assert "1.00 (lstm) → 0.60 (lstm)" in out and "+50.0 % (lstm) → +0.0 % (lstm)" in out
+    assert mod.main([str(low), str(tmp_path / "missing")]) == 2
+    assert "missing" in capsys.readouterr().err
