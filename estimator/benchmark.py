@@ -964,8 +964,9 @@ def write_report(out_dir: str | os.PathLike[str]) -> Path:
                     raw += [mean, std if std is not None else ""]
                     summary.setdefault(key, {}).setdefault(f"{metric}@{ms}", {})[group] = mean
             for ms in delays:
-                summary[key].setdefault(f"{metric}_norm@{ms}", {})["All"] = _mean_std(
-                    [v["delays"][ms][f"{metric}_norm"]["All"] for v in variants])[0]
+                per_seed = [v["delays"][ms][f"{metric}_norm"]["All"] for v in variants]
+                summary[key].setdefault(f"{metric}_norm@{ms}", {})["All"] = _mean_std(per_seed)[0]
+                summary[key][f"{metric}_norm@{ms}_seeds"] = per_seed
             md_rows.append([label, *cells])
             csv_rows.append([label, len(variants), *raw])
         md += [f"## Table {number}: {title} at t_delay = " + ", ".join(f"{d} ms" for d in delays), "",
@@ -1002,6 +1003,11 @@ def write_report(out_dir: str | os.PathLike[str]) -> Path:
                _md_table(header, md_rows), ""]
         _write_csv(out / "tableV_ablation.csv", ["variant", "n_seeds", "wrmse", "wrmse_rel_%", "prmse",
                                                  "prmse_rel_%", "crps", "crps_rel_%"], csv_rows)
+        if len(by.get("fdn", [])) > 1:  # FDN's own seed-to-seed spread: the resolution of the ablation column
+            summary["fdn"]["ablation_spread"] = {
+                m: 50.0 * (max(v) - min(v)) / ref[m] if ref[m] else 0.0
+                for m in ("wrmse", "prmse", "crps")
+                for v in [[r["all_horizons"][f"{m}_norm"]["All"] for r in by["fdn"]]]}
 
     # calibration
     ms0 = delays[0]
@@ -1069,6 +1075,10 @@ def _findings(summary: dict, rows: list) -> list[str]:
             return summary[k][f"{metric}_norm@{ms}"]["All"]
 
         fdn_w = val("fdn", "wrmse")
+
+        def spread(k: str, metric: str, ms: str = ms) -> str:
+            vals = summary[k][f"{metric}_norm@{ms}_seeds"]
+            return f" ({len(vals)} seeds: {min(vals):.3f}–{max(vals):.3f})" if len(vals) > 1 else ""
         if det:
             best_det = min(det, key=lambda k: val(k, "wrmse"))
             ratio = fdn_w / val(best_det, "wrmse")
@@ -1078,29 +1088,45 @@ def _findings(summary: dict, rows: list) -> list[str]:
         if others:
             best_w = min(others, key=lambda k: val(k, "wrmse"))
             holds = fdn_w <= val(best_w, "wrmse")
-            out.append(f"- {ms} ms: FDN wRMSE {fdn_w:.3f} vs best other {best_w} {val(best_w, 'wrmse'):.3f}: "
+            out.append(f"- {ms} ms: FDN wRMSE {fdn_w:.3f}{spread('fdn', 'wrmse')} vs best other {best_w} "
+                       f"{val(best_w, 'wrmse'):.3f}{spread(best_w, 'wrmse')}: "
                        f"lowest wRMSE {'holds' if holds else 'does not hold'}.")
             best_c = min(others, key=lambda k: val(k, "crps"))
             holds = val("fdn", "crps") <= val(best_c, "crps")
-            out.append(f"- {ms} ms: FDN CRPS {val('fdn', 'crps'):.3f} vs best other {best_c} "
-                       f"{val(best_c, 'crps'):.3f}: lowest CRPS {'holds' if holds else 'does not hold'}.")
+            out.append(f"- {ms} ms: FDN CRPS {val('fdn', 'crps'):.3f}{spread('fdn', 'crps')} vs best other {best_c} "
+                       f"{val(best_c, 'crps'):.3f}{spread(best_c, 'crps')}: "
+                       f"lowest CRPS {'holds' if holds else 'does not hold'}.")
             best_p = min(others, key=lambda k: val(k, "prmse"))
             rel = val("fdn", "prmse") / val(best_p, "prmse") - 1.0
             out.append(f"- {ms} ms: FDN pRMSE is {rel * 100:+.1f} % vs the best other ({best_p}) (target within "
-                       f"+5 %): {'holds' if rel <= 0.05 else 'does not hold'}.")
+                       f"+5 %): {'holds' if rel <= 0.05 else 'does not hold'}; FDN pRMSE "
+                       f"{val('fdn', 'prmse'):.3f}{spread('fdn', 'prmse')}.")
         if "patchtst" in summary and "patchtst_gaussian" in summary:
             dw = val("patchtst_gaussian", "wrmse") / val("patchtst", "wrmse") - 1.0
             dp = val("patchtst_gaussian", "prmse") / val("patchtst", "prmse") - 1.0
+            seeds = ""
+            g = {m: summary["patchtst_gaussian"][f"{m}_norm@{ms}_seeds"] for m in ("wrmse", "prmse")}
+            b = {m: summary["patchtst"][f"{m}_norm@{ms}_seeds"] for m in ("wrmse", "prmse")}
+            if len(g["wrmse"]) > 1 and len(g["wrmse"]) == len(b["wrmse"]):
+                n_hold = sum(gw < bw and gp > bp for gw, bw, gp, bp in zip(g["wrmse"], b["wrmse"], g["prmse"],
+                                                                          b["prmse"], strict=True))
+                seeds = f"; seed by seed it holds for {n_hold} of {len(g['wrmse'])}"
             out.append(f"- {ms} ms: PatchTST-Gaussian vs PatchTST: wRMSE {dw * 100:+.1f} %, pRMSE {dp * 100:+.1f} % "
                        f"(paper: wRMSE better, pRMSE worse): "
-                       f"{'holds' if dw < 0 and dp > 0 else 'does not hold'}.")
+                       f"{'holds' if dw < 0 and dp > 0 else 'does not hold'} on the seed mean{seeds}.")
     for rid, name in (("fdn-wo_reshead", "w/o ResHead"), ("fdn-wo_trdhead", "w/o TrdHead")):
         if rid in summary and "ablation" in summary[rid] and "ablation" in summary.get("fdn", {}):
             a, f = summary[rid]["ablation"], summary["fdn"]["ablation"]
             worse = [m for m in ("wrmse", "prmse", "crps") if a[m] > f[m]]
+            spread = summary["fdn"].get("ablation_spread")
+            within = [m for m in ("wrmse", "prmse", "crps") if spread and abs(a[m] / f[m] - 1) * 100 <= spread[m]]
+            note = ""
+            if spread:
+                note = (f" (FDN's own seed spread: ±{spread['wrmse']:.1f} / ±{spread['prmse']:.1f} / "
+                        f"±{spread['crps']:.1f} %" + (f"; within it: {', '.join(within)}" if within else "") + ")")
             out.append(f"- Table V: {name} changes wRMSE {100 * (a['wrmse'] / f['wrmse'] - 1):+.1f} %, pRMSE "
                        f"{100 * (a['prmse'] / f['prmse'] - 1):+.1f} %, CRPS {100 * (a['crps'] / f['crps'] - 1):+.1f} %"
-                       f": {'hurts (' + ', '.join(worse) + ')' if worse else 'does not hurt'}.")
+                       f": {'hurts (' + ', '.join(worse) + ')' if worse else 'does not hurt'}{note}.")
     return out
 
 

@@ -95,6 +95,8 @@ def test_micro_benchmark_is_resumable_and_reports(tmp_path: Path, episodes, monk
         assert (out / name).is_file(), name
     md = (out / "results.md").read_text()
     assert "GPR (mean only, as the authors)" in md and "GPR (with its variance)" in md and "w/o ResHead" in md
+    # where FDN has two seeds the findings give their spread, so a finding inside seed noise reads as such
+    assert "FDN wRMSE" in md and "(2 seeds: " in md and "FDN's own seed spread" in md
     assert result["report"] == out / "results.md"
 
     # the metrics are estimator.metrics' (compare with the evaluator on the same checkpoint)
@@ -150,7 +152,8 @@ def test_shipped_profiles_load_and_meet_their_scope(name: str) -> None:
     prof = bench.load_profile(name)
     runs = bench.plan_runs(prof)
     if name in ("quick", "budget"):
-        assert len(prof.seeds) == 1 and "fdn" in prof.models and len(prof.models) == 5 and not prof.ablations
+        assert len(prof.seeds) == 1 and "fdn" in prof.models and len(prof.models) == 5
+        assert prof.ablations == ([] if name == "quick" else ["wo_trdhead", "wo_reshead"])
         standard = bench.load_profile("standard").train
         steps = prof.train["epochs"] * prof.train["max_steps_per_epoch"]
         assert steps == (standard["epochs"] * standard["max_steps_per_epoch"]) * (1 if name == "quick" else 10 / 3)
