@@ -343,7 +343,8 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
 
 def _rl_rows(cfg: ClosedLoopConfig) -> list[Row]:
     """One row per trained SB3 run under ``policies_dir`` (a ``fdn train-policy`` run directory, or a directory of
-    them: each holds ``run.json``, ``model.zip`` and optionally ``vecnormalize.pkl``). The runs are scored through
+    them at any depth, such as the RL study's ``<obs>/seed<k>``: each holds ``run.json``, ``model.zip`` and
+    optionally ``vecnormalize.pkl``). The runs are scored through
     their own evaluation env (``policies.sb3``: the same wrench observation wrapper and observation normaliser as in
     training) with ``policies.force_eval.evaluate_episodes`` — the same seeds, sessions and contract-§5 metrics as
     the other rows (no traces, no NIS)."""
@@ -352,11 +353,14 @@ def _rl_rows(cfg: ClosedLoopConfig) -> list[Row]:
     directory = Path(cfg.policies_dir)
     if not directory.is_dir():
         raise FileNotFoundError(f"closed-loop: --policies {directory} is not a directory")
-    runs = [directory] if (directory / "run.json").is_file() else sorted(
-        p.parent for p in directory.glob("*/run.json"))
-    if not runs:
+    if (directory / "run.json").is_file():
+        named = {directory.name: directory}
+    else:  # a study: runs at any depth, named by their path below it (``fdn/seed0`` -> ``rl:fdn-seed0``)
+        named = {"-".join(p.parent.relative_to(directory).parts): p.parent
+                 for p in sorted(directory.glob("**/run.json"))}
+    if not named:
         raise FileNotFoundError(f"closed-loop: no training run (run.json) in {directory} or its subdirectories")
-    return [Row(f"rl:{run.name}", lambda env, run=run: run, None, "rl") for run in runs]
+    return [Row(f"rl:{name}", lambda env, run=run: run, None, "rl") for name, run in named.items()]
 
 
 def _rl_episode(run_dir: Path, cfg: ClosedLoopConfig, session: str, seed: int, cache: dict) -> dict[str, Any]:

@@ -169,3 +169,21 @@ def test_resume_key_of_the_fused_row_follows_the_resolved_fusion_settings(monkey
     assert _config_key(cfg) == key
     assert row_keys()["fused"] != before
     assert row_keys()["sensor"] == key
+
+
+def test_a_study_directory_gives_one_named_row_per_run(tmp_path):
+    """The RL study's layout (<obs>/seed<k>/run.json) gives distinct row names, not three ``rl:seed0``."""
+    from policies.closed_loop import _rl_rows
+
+    for obs in ("proprio", "fdn"):
+        for seed in (0, 1):
+            run = tmp_path / "study" / obs / f"seed{seed}"
+            run.mkdir(parents=True)
+            (run / "run.json").write_text("{}")
+    names = [r.name for r in _rl_rows(ClosedLoopConfig(policies_dir=str(tmp_path / "study")))]
+    assert names == ["rl:fdn-seed0", "rl:fdn-seed1", "rl:proprio-seed0", "rl:proprio-seed1"]
+    assert [r.name for r in _rl_rows(ClosedLoopConfig(policies_dir=str(tmp_path / "study" / "fdn" / "seed1")))] == [
+        "rl:seed1"]
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match="no training run"):
+        _rl_rows(ClosedLoopConfig(policies_dir=str(tmp_path / "empty")))
