@@ -3,11 +3,13 @@ observations, several training seeds, a seeded evaluation of each, one table and
 
     python benchmarks/bench_rl_study.py --out runs/rl_study [--steps 300000] [--seeds 0 1 2]
         [--obs proprio sensor fdn delayed] [--episodes 10] [--n-envs 4] [--checkpoint default] [--dry-run]
+        [--reevaluate]
 
 Each (obs, seed) run trains with ``policies.sb3.train_policy`` (the shipped ``configs/policy/ppo.yaml``) into
 ``OUT/<obs>/seed<K>/`` and is evaluated on ``--episodes`` seeded episodes (seeds 1000000.., the same for every
 run; ``eval.md``/``eval.csv`` there). The study is **resumable**: a run whose ``run.json`` says finished and whose
-``eval.csv`` exists is skipped, an unfinished one is retrained from scratch. Progress (start, end, env steps/s,
+``eval.csv`` exists is skipped, an unfinished one is retrained from scratch; ``--reevaluate`` evaluates finished
+runs again on more episodes (``--episodes``) without training. Progress (start, end, env steps/s,
 estimated time left) goes to ``OUT/study.log`` and the terminal. At the end (and with ``--report-only``):
 
 * ``OUT/study.md`` / ``OUT/study.csv`` — per observation mode, mean ± std over training seeds of the per-run mean
@@ -86,6 +88,14 @@ def run_study(args: argparse.Namespace) -> None:
     # seed-major order: a study stopped part-way has every mode at the same number of seeds
     runs = [(obs, seed) for seed in args.seeds for obs in args.obs]
     pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]
+    if args.reevaluate:  # finished runs evaluated on fewer episodes than asked: evaluate again, train nothing
+        for obs, seed in runs:
+            run_dir = out / obs / f"seed{seed}"
+            if (obs, seed) in pending or len(_read_rows(run_dir / "eval.csv")) >= args.episodes:
+                continue
+            log.info("re-evaluate %s seed %d on %d episodes", obs, seed, args.episodes)
+            if not args.dry_run:
+                evaluate_run(run_dir, episodes=args.episodes, seed=EVAL_SEED)
     log.info("study: %d runs (%s x seeds %s), %d pending, %d steps each, %d eval episodes",
              len(runs), "/".join(args.obs), args.seeds, len(pending), args.steps, args.episodes)
     done_s: list[float] = []
@@ -205,6 +215,9 @@ def main() -> None:
     parser.add_argument("--report-only", action="store_true", help="only rebuild the table and the figure")
     parser.add_argument("--no-baselines", action="store_true", help="leave the scripted baselines out of the table")
     parser.add_argument("--dry-run", action="store_true", help="list the pending runs, train nothing")
+    parser.add_argument("--reevaluate", action="store_true",
+                        help="evaluate finished runs again when their eval.csv has fewer than --episodes episodes "
+                             "(the first episodes are the same seeds)")
     args = parser.parse_args()
     _setup_logging(Path(args.out))
     if not args.report_only:
