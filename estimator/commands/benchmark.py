@@ -24,9 +24,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--data", required=True, help="dataset directory (manifest.json + episode files)")
     parser.add_argument("--out", required=True, help="results directory (resumed if it holds the same benchmark)")
     parser.add_argument("--profile", default="quick",
-                        help="quick (about 30 min here), standard (about 2 h here), budget (5 models at 3.3x the "
-                             "steps, about 1 h here), paper (the authors' schedule, for a GPU) or a profile YAML "
-                             "(default quick)")
+                        help="quick (about 30 min here), standard (about 2 h here), budget (5 models and 2 "
+                             "ablations at 3.3x the steps, about 1.3 h here), paper (the authors' schedule, for a "
+                             "GPU) or a profile YAML (default quick)")
     parser.add_argument("--estimate-only", action="store_true", help="print the time estimate and stop")
     parser.add_argument("--report-only", action="store_true", help="rewrite the report from the finished entries")
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
