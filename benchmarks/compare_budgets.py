@@ -17,8 +17,6 @@ import json
 import sys
 from pathlib import Path
 
-PROBABILISTIC = {"fdn", "patchtst_gaussian"}
-
 
 def load_runs(directory: Path, seed: int) -> dict[str, dict]:
     """Main-table results of one seed, by run id."""
@@ -37,7 +35,7 @@ def _ratios(runs: dict[str, dict], ms: str) -> tuple[str, str]:
     def val(rid: str, metric: str) -> float:
         return runs[rid]["scored"]["delays"][ms][f"{metric}_norm"]["All"]
 
-    det = [r for r in runs if r != "fdn" and runs[r]["model"] not in PROBABILISTIC]
+    det = [r for r in runs if r != "fdn" and not runs[r].get("probabilistic")]  # as each result was scored
     others = [r for r in runs if r != "fdn"]
     if "fdn" not in runs or not det:
         return "–", "–"

@@ -1003,11 +1003,12 @@ def write_report(out_dir: str | os.PathLike[str]) -> Path:
                _md_table(header, md_rows), ""]
         _write_csv(out / "tableV_ablation.csv", ["variant", "n_seeds", "wrmse", "wrmse_rel_%", "prmse",
                                                  "prmse_rel_%", "crps", "crps_rel_%"], csv_rows)
-        if len(by.get("fdn", [])) > 1:  # FDN's own seed-to-seed spread: the resolution of the ablation column
-            summary["fdn"]["ablation_spread"] = {
-                m: 50.0 * (max(v) - min(v)) / ref[m] if ref[m] else 0.0
-                for m in ("wrmse", "prmse", "crps")
-                for v in [[r["all_horizons"][f"{m}_norm"]["All"] for r in by["fdn"]]]}
+        if len(by.get("fdn", [])) > 1:  # FDN's own seed-to-seed spread (half range, %): the ablations' resolution
+            spread = {}
+            for m in ("wrmse", "prmse", "crps"):
+                values = [r["all_horizons"][f"{m}_norm"]["All"] for r in by["fdn"]]
+                spread[m] = 50.0 * (max(values) - min(values)) / ref[m] if ref[m] else 0.0
+            summary["fdn"]["ablation_spread"] = spread
 
     # calibration
     ms0 = delays[0]

@@ -19,15 +19,11 @@ import estimator
 from estimator.data import prepare_dataset
 from estimator.episodes import load_dataset
 from estimator.evaluate import reconstruct
+from estimator.metrics import windowed_rms
 from estimator.signal import decompose
 
 W = 10
 DELAY = 10
-
-
-def _wrms(x: np.ndarray) -> np.ndarray:
-    c = np.cumsum(np.concatenate([np.zeros((1, x.shape[1])), x**2]), axis=0)
-    return np.sqrt(np.maximum((c[W:] - c[:-W]) / W, 0.0))
 
 
 def main(ckpt: str = "default", data_dir: str = "outputs/demo/data", name: str = "soft-1") -> None:
@@ -40,12 +36,13 @@ def main(ckpt: str = "default", data_dir: str = "outputs/demo/data", name: str =
     std = None if rec.std is None else rec.std[k].astype(np.float64)
     y_hf = decompose(label)[1]
     mu_hf = decompose(mean)[1]
-    a_true = _wrms(y_hf)
-    a_mu = _wrms(mu_hf)
-    a_sd = _wrms(std) if std is not None else np.zeros_like(a_mu)
+    a_true = windowed_rms(y_hf, W)
+    a_mu = windowed_rms(mu_hf, W)
+    a_sd = windowed_rms(std, W) if std is not None else np.zeros_like(a_mu)
     a_pred = np.sqrt(a_mu**2 + a_sd**2)
     print(f"{ckpt} on {name} ({len(label)} samples), t_delay {DELAY * 10} ms")
-    print("| channel | label amp | model amp | from mean | from σ | corr(model, label) | corr(mean part, label) | wRMSE |")
+    print("| channel | label amp | model amp | from mean | from σ | corr(model, label) | corr(mean part, label) "
+          "| wRMSE |")
     print("|---|---|---|---|---|---|---|---|")
     for c, ch in enumerate(("fx", "fy", "fz")):
         r = np.corrcoef(a_pred[:, c], a_true[:, c])[0, 1]

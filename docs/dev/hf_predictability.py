@@ -28,6 +28,7 @@ from scipy.signal import butter, sosfilt
 
 from estimator.data import default_split, prepare_dataset
 from estimator.episodes import load_dataset
+from estimator.metrics import windowed_rms
 from estimator.signal import decompose
 
 FS = 100.0
@@ -46,12 +47,6 @@ def _features(x: np.ndarray, n: int) -> np.ndarray:
     return sosfilt(_HP, cols - cols[:1], axis=0)
 
 
-def _windowed_rms(x: np.ndarray) -> np.ndarray:
-    """Trailing windowed RMS over W samples (N - W + 1, C), as the metric's valid-mode convolution."""
-    c = np.cumsum(np.concatenate([np.zeros((1, x.shape[1])), x**2]), axis=0)
-    return np.sqrt(np.maximum((c[W:] - c[:-W]) / W, 0.0))
-
-
 def _lagged(f: np.ndarray, ahead: int) -> tuple[np.ndarray, slice]:
     """Rows t = max(LAGS) ... N - 1 - ahead of [f[t - l] for l in LAGS] plus a bias column; target slice t + ahead."""
     lmax = int(LAGS.max())
@@ -65,6 +60,26 @@ def _fit(xs: list[np.ndarray], ys: list[np.ndarray]) -> np.ndarray:
     xty = sum(x.T @ y for x, y in zip(xs, ys, strict=True))
     lam = RIDGE * np.trace(xtx) / xtx.shape[0]
     return np.linalg.solve(xtx + lam * np.eye(xtx.shape[0]), xty)
+
+
+def _ridge_r2(inputs: dict, targets: dict, train: list, test: list, ahead: int, floor: float | None = None):
+    """Fit the lagged ridge map inputs -> targets ``ahead`` samples later on ``train``, predict ``test``.
+
+    Returns ``(r2 per channel, predictions, truths)`` on the pooled test episodes; ``floor`` clips predictions
+    from below (an amplitude is not negative)."""
+    fit_x, fit_y = [], []
+    for e in train:
+        x, s = _lagged(inputs[e.name], ahead)
+        fit_x.append(x)
+        fit_y.append(targets[e.name][s])
+    beta = _fit(fit_x, fit_y)
+    pred, true = [], []
+    for e in test:
+        x, s = _lagged(inputs[e.name], ahead)
+        y = x @ beta
+        pred.append(y if floor is None else np.maximum(y, floor))
+        true.append(targets[e.name][s])
+    return _r2(pred, true), np.concatenate(pred), np.concatenate(true)
 
 
 def _r2(pred: list[np.ndarray], true: list[np.ndarray]) -> np.ndarray:
@@ -91,34 +106,10 @@ def main(data_dir: str = "outputs/demo/data") -> None:
     hf_test = np.concatenate([hf[e.name] for e in test])
     rows["HF share"] = (hf_test**2).sum(0) / (centred**2).sum(0)
     for label, ahead in (("R2 wave now", 0), ("R2 wave +100ms", AHEAD)):
-        fit_x, fit_y = [], []
-        for e in train:
-            x, s = _lagged(feats[e.name], ahead)
-            fit_x.append(x)
-            fit_y.append(hf[e.name][s])
-        beta = _fit(fit_x, fit_y)
-        pred, true = [], []
-        for e in test:
-            x, s = _lagged(feats[e.name], ahead)
-            pred.append(x @ beta)
-            true.append(hf[e.name][s])
-        rows[label] = _r2(pred, true)
-
-    amp_in = {k: _windowed_rms(v) for k, v in feats.items()}
-    amp_out = {k: _windowed_rms(v) for k, v in hf.items()}
-    fit_x, fit_y = [], []
-    for e in train:
-        x, s = _lagged(amp_in[e.name], AHEAD)
-        fit_x.append(x)
-        fit_y.append(amp_out[e.name][s])
-    beta = _fit(fit_x, fit_y)
-    pred, true = [], []
-    for e in test:
-        x, s = _lagged(amp_in[e.name], AHEAD)
-        pred.append(np.maximum(x @ beta, 0.0))
-        true.append(amp_out[e.name][s])
-    rows["R2 amp +100ms"] = _r2(pred, true)
-    p, t = np.concatenate(pred), np.concatenate(true)
+        rows[label] = _ridge_r2(feats, hf, train, test, ahead)[0]
+    amp_in = {k: windowed_rms(v, W) for k, v in feats.items()}
+    amp_out = {k: windowed_rms(v, W) for k, v in hf.items()}
+    rows["R2 amp +100ms"], p, t = _ridge_r2(amp_in, amp_out, train, test, AHEAD, floor=0.0)
     std = hf_test.std(0)
     rows["wRMSE ridge (norm)"] = np.sqrt(((p - t) ** 2).mean(0)) / std
     rows["wRMSE zero (norm)"] = np.sqrt((t**2).mean(0)) / std
