@@ -5,9 +5,10 @@ generation time estimate.
                                    [--workers 2]
 
 Prints (one line each): Grinding-v0 steps/s with random tool-velocity actions; the same with the scripted
-operator driving from 3 s into a slot-start episode (the drum is cutting); Pusher-v5 steps/s; the ratio of the
-first to Pusher-v5 (target >= 0.25); and the wall time of ``simulate_episode`` per simulated second per session,
-extrapolated to the default 12-episode dataset (the paper's 3948.7 s of robot time) on ``--workers`` processes.
+operator driving from 3 s into a slot-start episode (the drum is cutting); Pusher-v5 steps/s; the ratios of both
+to Pusher-v5 (issue 7 target: >= 0.3 while cutting); and the wall time of ``simulate_episode`` per simulated
+second per session, extrapolated to the default 12-episode dataset (the paper's 3948.7 s of robot time) on
+``--workers`` processes.
 Single-threaded BLAS is forced, and the envs are timed in interleaved rounds (median per env), so a shared,
 busy machine slows them alike.
 """
@@ -80,8 +81,8 @@ def main() -> None:
     print(f"Grinding-v0 (random tool-velocity actions): {rates['grinding']:,.0f} steps/s")
     print(f"Grinding-v0 (scripted operator, cutting):   {rates['operated']:,.0f} steps/s")
     print(f"Pusher-v5 (random actions):                 {rates['pusher']:,.0f} steps/s")
-    print(f"ratio Grinding-v0 / Pusher-v5: {rates['grinding'] / rates['pusher']:.3f} (target >= 0.25); "
-          f"cutting: {rates['operated'] / rates['pusher']:.3f}")
+    print(f"ratio Grinding-v0 / Pusher-v5: {rates['grinding'] / rates['pusher']:.3f}; "
+          f"cutting: {rates['operated'] / rates['pusher']:.3f} (target >= 0.3 while cutting)")
 
     from fdn_env.dataset import simulate_episode
 

@@ -362,6 +362,23 @@ def _pick_sample(gp, teeth, height, strength, k, a, cx, cz, vx, vz, vc, gain, no
 
 
 @njit(cache=True)
+def _arc_may_cut(height, j, x0, dx, xa, xb, z_low, node, pre):
+    """False when no surface node a pick of strip ``j`` can sample on the arc from x = ``xa`` down to ``xb`` [m]
+    (the columns around it, and the pre-cut height ``pre`` of column ``node``) reaches above the arc's lowest tip
+    height ``z_low`` [m] less 0.1 µm (far above rounding): then every sample of :func:`_pick_sample` is empty."""
+    nx = height.shape[1]
+    i0 = max(int(math.floor((xb - x0) / dx)) - 1, 0)
+    i1 = min(int(math.floor((xa - x0) / dx)) + 2, nx - 1)
+    top = -math.inf
+    for i in range(i0, i1 + 1):
+        if height[j, i] > top:
+            top = height[j, i]
+    if i0 <= node <= i1 and pre > top:
+        top = pre
+    return top > z_low - 1.0e-7
+
+
+@njit(cache=True)
 def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
     """Advance the drum by ``h`` [s] at centre (cx, cz) [m]: cut the height map, set the step-averaged wrench.
 
@@ -429,9 +446,15 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
         vc = r * omega
         node = int(teeth[T_LAST_I, k])
         pre = teeth[T_LAST_PRE, k]
+        # exact shortcut: a tip whose lowest point on the swept arc stays above every surface node it can sample
+        # (the columns around [xb, xa] and the pre-cut node) neither cuts nor loads; only the pass bookkeeping runs
+        live = _arc_may_cut(height, j, x0, dx, xa, xb, cz - r * (1.0 if a0 <= 0.0 <= a1 else
+                                                                max(math.cos(a0), math.cos(a1))), node, pre)
         for c in range(_N_ACC):
             f_prev[c] = 0.0
-        hit = _pick_sample(gp, teeth, height, strength, k, a0, cx, cz, vx, vz, vc, gain, node, pre, f_prev, 1.0)
+        hit = False
+        if live:
+            hit = _pick_sample(gp, teeth, height, strength, k, a0, cx, cz, vx, vz, vc, gain, node, pre, f_prev, 1.0)
         a_prev = a0
         i_hi = min(int(math.floor((xa - x0) / dx)), nx - 1)
         i_lo = max(int(math.floor((xb - x0) / dx)) + 1, 0)
@@ -442,28 +465,31 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
             ai = math.asin(si)
             if ai <= a0 or ai > a1:
                 continue
-            for c in range(_N_ACC):
-                f_new[c] = 0.0
-            # the sample at the column, on the surface before this pick cuts it
-            hit |= _pick_sample(gp, teeth, height, strength, k, ai, cx, cz, vx, vz, vc, gain, -1, 0.0, f_new, 1.0)
-            for c in range(_N_ACC):
-                total[c] += 0.5 * (f_prev[c] + f_new[c]) * (ai - a_prev)
-                f_prev[c] = f_new[c]
             hi = height[j, i]
-            zi = cz - r * math.cos(ai)
-            if hi > zi:  # cut the column down to the tip path
-                gs[GS_REMOVED] += (hi - zi) * dx * wk
-                height[j, i] = zi
+            if live:
+                for c in range(_N_ACC):
+                    f_new[c] = 0.0
+                # the sample at the column, on the surface before this pick cuts it
+                hit |= _pick_sample(gp, teeth, height, strength, k, ai, cx, cz, vx, vz, vc, gain, -1, 0.0, f_new,
+                                    1.0)
+                for c in range(_N_ACC):
+                    total[c] += 0.5 * (f_prev[c] + f_new[c]) * (ai - a_prev)
+                    f_prev[c] = f_new[c]
+                zi = cz - r * math.cos(ai)
+                if hi > zi:  # cut the column down to the tip path
+                    gs[GS_REMOVED] += (hi - zi) * dx * wk
+                    height[j, i] = zi
             node = i
             pre = hi
             a_prev = ai
         teeth[T_LAST_I, k] = node
         teeth[T_LAST_PRE, k] = pre
-        for c in range(_N_ACC):
-            f_new[c] = 0.0
-        hit |= _pick_sample(gp, teeth, height, strength, k, a1, cx, cz, vx, vz, vc, gain, node, pre, f_new, 1.0)
-        for c in range(_N_ACC):
-            total[c] += 0.5 * (f_prev[c] + f_new[c]) * (a1 - a_prev)
+        if live:
+            for c in range(_N_ACC):
+                f_new[c] = 0.0
+            hit |= _pick_sample(gp, teeth, height, strength, k, a1, cx, cz, vx, vz, vc, gain, node, pre, f_new, 1.0)
+            for c in range(_N_ACC):
+                total[c] += 0.5 * (f_prev[c] + f_new[c]) * (a1 - a_prev)
         if hit:
             engaged += 1
     for c in range(_N_ACC):

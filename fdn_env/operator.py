@@ -26,6 +26,11 @@ __all__ = ["PHASES", "ScriptedOperator"]
 PHASES = ("static", "approach", "plunge", "traverse", "retract", "hold", "done")
 
 
+def _clip(x: float, limit: float) -> float:
+    """``x`` clipped to [-limit, limit] (as ``np.clip``, on a Python float)."""
+    return min(max(x, -limit), limit)
+
+
 class ScriptedOperator:
     """Joystick operator for one episode.
 
@@ -89,8 +94,9 @@ class ScriptedOperator:
         """
         p = self.plan
         self.t = float(obs.t)
-        x, z = float(obs.tool_position[0]), float(obs.tool_position[2])
-        force = float(np.linalg.norm(obs.wrench_true_base[:3]))
+        x, _, z = obs.tool_position.tolist()
+        f3 = obs.wrench_true_base[:3]
+        force = math.sqrt(float(f3.dot(f3)))  # = np.linalg.norm (the same dot product), without its overhead
         self._force_lp += (force - self._force_lp) * (self.dt / 0.25)
         # slow perception wobble of the depth (OU, ~0.15 mm, 8 s)
         self._wobble += (-self._wobble * self.dt / 8.0
@@ -110,21 +116,21 @@ class ScriptedOperator:
         if self.phase == "approach":
             tx, tz = p.x_start, self.surface_z + R + 0.5e-3
             ex, ez = tx - x, tz - z
-            vx = float(np.clip(0.8 * ex, -3e-3, 3e-3))
-            vz = float(np.clip(0.8 * ez, -3e-3, 3e-3))
+            vx = _clip(0.8 * ex, 3e-3)
+            vz = _clip(0.8 * ez, 3e-3)
             if abs(ex) < 0.4e-3 and abs(ez) < 0.4e-3:
                 self._enter("plunge")
                 self.x_cut_start = x
         elif self.phase == "plunge":
             g = self._segment()
             vz = -p.plunge_rate * g
-            vx = float(np.clip(0.5 * (self.x_cut_start - x), -0.5e-3, 0.5e-3))
+            vx = _clip(0.5 * (self.x_cut_start - x), 0.5e-3)
             if z <= z_floor + self._wobble * 0.5:
                 self._enter("traverse")
         elif self.phase == "traverse":
             g = self._segment()
             vx = -p.feed * g
-            vz = float(np.clip(0.25 * (z_floor + self._wobble - z), -0.25e-3, 0.25e-3))
+            vz = _clip(0.25 * (z_floor + self._wobble - z), 0.25e-3)
             if self.traverse_end_x is None:
                 self.traverse_end_x = (self.x_cut_start if self.x_cut_start is not None else x) - p.d_x
             if x <= self.traverse_end_x:
@@ -157,7 +163,8 @@ class ScriptedOperator:
                 self._slow_left -= self.dt
                 if self._reflex_left <= 0.0:
                     vx *= 0.7
-        v = np.array([vx, vz])
-        self._v_cmd += (v - self._v_cmd) * (self.dt / 0.15)
-        pitch_rate = float(np.clip(-1.0 * (obs.tool_pitch - self._pitch_wobble), -0.01, 0.01))
-        return self._v_cmd.copy(), pitch_rate
+        c0, c1 = self._v_cmd.tolist()
+        k = self.dt / 0.15
+        self._v_cmd = v_cmd = np.array([c0 + (vx - c0) * k, c1 + (vz - c1) * k])
+        pitch_rate = _clip(-1.0 * (obs.tool_pitch - self._pitch_wobble), 0.01)
+        return v_cmd.copy(), pitch_rate

@@ -189,8 +189,10 @@ class GrindingSimulator:
         self._xdp = np.zeros(3)  # Δp transducer outputs (first-order lag state), Pa
         self._jac = np.zeros((3, self.model.nv))  # drum-site translational Jacobian and M⁻¹ Jᵀ (scratch)
         self._jac_sol = np.zeros((3, self.model.nv))
+        self._app_scratch = np.zeros((3, 3))
         self.session_params: SessionParams | None = None
-        self.actuators: list[HydraulicActuator] = []
+        self._actuators: list[HydraulicActuator] = []
+        self._actuators_stale = False  # the packed state ``_hs`` is newer than the actuator objects
         self._last: SimStep | None = None
         self._diverged = False
         self.t = 0.0
@@ -199,7 +201,6 @@ class GrindingSimulator:
         self._ss[_k.SS_H] = cfg.physics_dt
         self._ss[_k.SS_MAX_QVEL] = cfg.max_joint_speed
         self._out = np.zeros(_k.OUT_N)
-        self._filtered = np.zeros(_N_CH)
         # valve mapping parameters and state (joint reference, valve gain, dead-band compensation), packed
         vm = self._vm = np.zeros(_k.VM_N)
         g = self.geometry
@@ -347,6 +348,19 @@ class GrindingSimulator:
         return self._copy_step(self._last)
 
     @property
+    def actuators(self) -> list[HydraulicActuator]:
+        """The J2–J4 actuators, their state synchronised with the compiled tick's packed state on access."""
+        if self._actuators_stale:
+            unpack_actuators(self._hs, self._actuators)
+            self._actuators_stale = False
+        return self._actuators
+
+    @actuators.setter
+    def actuators(self, value: list[HydraulicActuator]) -> None:
+        self._actuators = value
+        self._actuators_stale = False
+
+    @property
     def u_kind(self) -> str:
         """What the pressure channels ``SimStep.dp`` (an estimator's ``u``) are: an episode's ``u_kind``."""
         return U_KINDS[self.config.actuation_signal]
@@ -421,8 +435,10 @@ class GrindingSimulator:
             last.diverged = True
             self._last = last
             return self._copy_step(last)
-        self._last = self._make_step()
-        return self._copy_step(self._last)
+        # the returned sample is fresh and also kept as the last finite state (returned, copied, after a
+        # divergence): one allocation per array on the common path; treat samples as read-only
+        self._last = step = self._make_step()
+        return step
 
     def _advance(self, u: np.ndarray) -> None:
         """Run ``n_sub`` physics steps with valve command ``u`` (3,) (one compiled call); decimate the sensors."""
@@ -446,8 +462,7 @@ class GrindingSimulator:
                                 dec.state, self._xdp, self._out)
             _k.finish_tick(self._ss, self._ids, self._hp, self._hs, g._gp, g.height,
                            d.qpos, d.qvel, d.site_xpos, m.dof_frictionloss, self._out)
-        unpack_actuators(self._hs, self.actuators)
-        self._filtered = self._out[:_N_CH].copy()
+        self._actuators_stale = True  # the packed state moved on; ``actuators`` re-syncs when read
 
     def _settled_pose(self, cx: float, cz: float) -> np.ndarray:
         """Put the arm at rest with the drum centre at ``(cx, cz)`` [m] and the tool mount at its static deflection
@@ -481,7 +496,7 @@ class GrindingSimulator:
         mujoco.mj_jacSite(m, d, jac, None, self._drum_sid)
         sol = self._jac_sol
         mujoco.mj_solveM(m, d, sol, jac)
-        a = jac @ sol.T
+        a = np.matmul(jac, sol.T, out=self._app_scratch)
         gs = self.grinding._gs
         gs[_k.GS_APP_XX] = a[0, 0]
         gs[_k.GS_APP_XZ] = 0.5 * (a[0, 2] + a[2, 0])

@@ -378,3 +378,38 @@ def test_drum_speed_droops_linearly_under_load_torque():
         want = 1.0 - 0.04 * min(abs(m_y) / 40.0, 2.0)
         assert g.speed_ratio == pytest.approx(want, abs=1e-12)
         assert g.angle - a0 == pytest.approx(g.omega * want * 1e-3, rel=1e-12)
+
+
+def test_arc_shortcut_only_skips_picks_whose_every_sample_is_empty():
+    """``grinding_step`` skips the force quadrature of a pick when ``_arc_may_cut`` is False; that is exact only if
+    no sample :func:`_pick_sample` could take on the swept arc cuts. Checked on a rough cut surface, many drum
+    poses and picks, sampling each skipped arc densely."""
+    g = GrindingModel(0.6, 0.5, 0.12, 0.1)
+    g.reset(MaterialParams(), ToolParams(), seed=3)
+    rng = np.random.default_rng(0)
+    g.height[:] -= rng.uniform(0.0, 2e-3, g.height.shape)  # a rough, already-cut surface
+    gp, teeth, height, strength = g._gp, g._teeth, g.height, g.strength
+    x0, dx = gp[K.GP_X0], gp[K.GP_DX]
+    skipped = 0
+    for _ in range(400):
+        k = int(rng.integers(teeth.shape[1]))
+        r = teeth[K.T_RADIUS, k]
+        j = int(teeth[K.T_STRIP, k])
+        a0 = rng.uniform(-0.5 * np.pi, 0.5 * np.pi - 0.05)
+        a1 = min(a0 + rng.uniform(0.001, 0.05), 0.5 * np.pi)
+        cx = rng.uniform(x0 + 0.1, x0 + 0.4)
+        cz = float(height[j].max()) + r + rng.uniform(-4e-3, 1e-3)  # from just clear to 4 mm deep
+        xa, xb = cx - r * math.sin(a0), cx - r * math.sin(a1)
+        z_low = cz - r * (1.0 if a0 <= 0.0 <= a1 else max(math.cos(a0), math.cos(a1)))
+        node = int(np.floor((xb - x0) / dx))
+        pre = float(height[j, node]) + rng.uniform(0.0, 1e-4)
+        if K._arc_may_cut(height, j, x0, dx, xa, xb, z_low, node, pre):
+            continue
+        skipped += 1
+        for a in np.linspace(a0, a1, 25):
+            for nd, pr in ((-1, 0.0), (node, pre)):
+                acc = np.zeros(11)
+                assert not K._pick_sample(gp, teeth, height, strength, k, a, cx, cz, 0.0, -1e-3, 0.5, 1.0, nd, pr,
+                                          acc, 1.0)
+                assert not acc.any()
+    assert 50 < skipped < 400  # both branches were exercised

@@ -205,9 +205,9 @@ class GrindingEnv(gym.Env):
     @staticmethod
     def _finite(s: Any) -> bool:
         """True when every reading of ``s`` is finite (one reduction over all channels)."""
-        total = float(
-            np.concatenate((s.q, s.qvel, s.dp, s.tool_position, s.wrench_true_base, s.ft_raw)).sum()
-        ) + float(s.depth) + float(s.removed_volume)
+        total = (sum(s.q.tolist()) + sum(s.qvel.tolist()) + sum(s.dp.tolist()) + sum(s.tool_position.tolist())
+                 + sum(s.wrench_true_base.tolist()) + sum(s.ft_raw.tolist()) + float(s.depth)
+                 + float(s.removed_volume))
         return math.isfinite(total)
 
     def _info(self, s: Any, terms: dict[str, float], diverged: bool, valve: np.ndarray) -> dict[str, Any]:

@@ -141,8 +141,13 @@ class ObservationBuilder:
         self, q: np.ndarray, qvel: np.ndarray, dp: np.ndarray, tool_position: np.ndarray, depth_error: float
     ) -> np.ndarray:
         """One observation (OBSERVATION_SIZE,) float32, a new array; non-finite entries become 0, all are clipped."""
-        obs = np.concatenate((q, qvel, dp, tool_position, (depth_error,))).astype(np.float32)
-        if not math.isfinite(float(obs.sum())):
+        obs = np.empty(OBSERVATION_SIZE, dtype=np.float32)  # slice assignment rounds to float32 like astype
+        obs[0:6] = q
+        obs[6:12] = qvel
+        obs[12:18] = dp
+        obs[18:21] = tool_position
+        obs[21] = depth_error
+        if not math.isfinite(sum(obs.tolist())):
             np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
         np.minimum(obs, self.high, out=obs)
         np.maximum(obs, self.low, out=obs)
@@ -198,7 +203,8 @@ def validate_action(action: object, space: spaces.Box) -> np.ndarray:
             arr = arr.reshape(space.shape)
         else:
             raise ValueError(f"action must have shape {space.shape}, got shape {arr.shape}: {action!r}")
-    if not math.isfinite(float(arr.sum())):
+    values = arr.ravel().tolist()
+    if not all(map(math.isfinite, values)):
         raise ValueError(f"action must be finite, got action={arr.tolist()!r}")
     np.minimum(arr, space.high, out=arr)
     np.maximum(arr, space.low, out=arr)
