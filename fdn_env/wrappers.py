@@ -305,6 +305,13 @@ def check_u_kind(env: Any, source: Any) -> None:
         raise ValueError(f"the wrench source's estimator was trained on u_kind {kind!r}, but the env's dp "
                          f"observation is {env_kind!r}; train it on episodes of that signal (fdn simulate "
                          "--actuation-signal) or set the env's sim_config actuation_signal to match")
+    # a model observer (alone or inside a fused source) must model the same signal
+    observer = getattr(inner, "observer", None)  # the fused source's observer source
+    okind = getattr(observer if hasattr(observer, "u_kind") else inner, "u_kind", None)
+    if env_kind is not None and isinstance(okind, str) and env_kind != okind:
+        raise ValueError(f"the wrench source's observer models u_kind {okind!r}, but the env's dp observation is "
+                         f"{env_kind!r}; give it ObserverConfig(pressure_model="
+                         f"{'load' if env_kind == 'load_pressure_pa' else 'flow_balance'!r})")
 
 
 def _require_measurement(source: GuardedSource, meas: np.ndarray | None, adapter: EnvAdapter) -> None:

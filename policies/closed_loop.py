@@ -86,6 +86,11 @@ class ClosedLoopConfig:
         fusion: ``FusionConfig`` overrides of the fused row.
         env_kwargs: ``gym.make`` overrides of ``fdn_env/ForceGrinding-v0``.
         figure_episodes: how many episodes per session get a trace figure.
+        actuation_signal: what the env's J2–J4 pressure channels report (``SimConfig.actuation_signal``):
+            ``"differential"`` (Δp, the paper's transducers) or ``"load"`` (p_A − (A_B/A_A) p_B of two chamber
+            transducers). With ``"load"`` the observer reads it with ``pressure_model="load"`` and the fused row's
+            bias state defaults to the learned primary (``docs/dev/loop-bias-notes.md``, finding 6); the FDN
+            checkpoints must have been trained on that signal (checked).
     """
 
     rows: tuple[str, ...] = DEFAULT_ROWS
@@ -105,8 +110,19 @@ class ClosedLoopConfig:
     fusion: dict[str, Any] = field(default_factory=dict)
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     figure_episodes: int = 1
+    actuation_signal: str = "differential"
 
     def __post_init__(self) -> None:
+        from fdn_env.sim import ACTUATION_SIGNALS
+
+        if self.actuation_signal not in ACTUATION_SIGNALS:
+            raise ValueError(f"ClosedLoopConfig.actuation_signal must be one of {ACTUATION_SIGNALS}, "
+                             f"got {self.actuation_signal!r}")
+        sim_config = dict(self.env_kwargs.get("sim_config") or {})
+        if sim_config.get("actuation_signal", self.actuation_signal) != self.actuation_signal:
+            raise ValueError(f"ClosedLoopConfig: env_kwargs sim_config actuation_signal "
+                             f"{sim_config['actuation_signal']!r} contradicts actuation_signal "
+                             f"{self.actuation_signal!r}")
         if int(self.episodes) != self.episodes or self.episodes < 1:
             raise ValueError(f"ClosedLoopConfig.episodes must be a positive integer, got {self.episodes!r}")
         if self.dropout_mode not in ("nan", "missing", "raise"):
@@ -323,13 +339,14 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
         elif name == "fused":
             extra = {"forecaster": cfg.checkpoint} if cfg.fused_primary == "fdn" else {}
             src = make_source("fused", primary=cfg.fused_primary, horizons_s=hs, static_s=static_s,
-                              config=dict(cfg.fusion), **extra)
+                              config=_fusion_overrides(cfg), observer_kwargs={"config": _observer_config(cfg)},
+                              **extra)
             check_u_kind(env, src)
             # the dropout hits the learned estimator only: the fusion coasts on the observer
             src.primary = _dropped(cfg, src.primary, dt)
             return _guard(src)
         elif name == "observer":
-            src = make_source("observer", horizons_s=hs, static_s=static_s)
+            src = make_source("observer", horizons_s=hs, static_s=static_s, config=_observer_config(cfg))
         else:  # any other registered source (e.g. a baseline): try the protocol's common keywords
             try:
                 src = make_source(name, horizons_s=hs, static_s=static_s)
@@ -339,6 +356,19 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
         return _guard(_dropped(cfg, src, dt))
 
     return make
+
+
+def _observer_config(cfg: ClosedLoopConfig) -> dict[str, Any]:
+    """The observer's settings for the env's actuation signal (its load mode reads the load pressure)."""
+    return {"pressure_model": "load"} if cfg.actuation_signal == "load" else {}
+
+
+def _fusion_overrides(cfg: ClosedLoopConfig) -> dict[str, Any]:
+    """The fused row's ``FusionConfig`` overrides: ``cfg.fusion``, with the bias state on the learned primary by
+    default when the observer reads the load pressure (then the observer pins the force level)."""
+    if cfg.actuation_signal == "load":
+        return {"bias_state": "primary", **cfg.fusion}
+    return dict(cfg.fusion)
 
 
 def _rl_rows(cfg: ClosedLoopConfig) -> list[Row]:
@@ -373,7 +403,11 @@ def _rl_episode(run_dir: Path, cfg: ClosedLoopConfig, session: str, seed: int, c
     key = (str(run_dir), session)
     if key not in cache:
         config = load_run(run_dir)
-        env_kwargs = {**config.env_kwargs, **cfg.env_kwargs, "session": session}
+        trained_on = dict(config.env_kwargs.get("sim_config") or {}).get("actuation_signal", "differential")
+        if trained_on != cfg.actuation_signal:
+            raise ValueError(f"closed-loop: the policy {run_dir} was trained with actuation_signal {trained_on!r} "
+                             f"(its observation's dp channels), the run uses {cfg.actuation_signal!r}")
+        env_kwargs = {**config.env_kwargs, **_env_kwargs(cfg), "session": session}
         if cfg.episode_seconds is not None:
             env_kwargs["episode_seconds"] = float(cfg.episode_seconds)
         venv = make_vec_env(config.env_id, config.obs, 1, seed, env_kwargs, "dummy", None, config.source_kwargs)
@@ -449,6 +483,8 @@ def _config_key(cfg: ClosedLoopConfig) -> str:
     d = asdict(cfg)
     for k in ("rows", "episodes", "sessions", "figure_episodes", "policies_dir"):
         d.pop(k)
+    if d["actuation_signal"] == "differential":  # the default: keys of runs made before the option stay valid
+        d.pop("actuation_signal")
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -459,7 +495,7 @@ def _row_settings(name: str, cfg: ClosedLoopConfig) -> dict[str, Any]:
         return {}
     from policies.fusion import FusionConfig
 
-    return {"fusion": FusionConfig(**cfg.fusion).as_dict()}
+    return {"fusion": FusionConfig(**_fusion_overrides(cfg)).as_dict()}
 
 
 def _row_key(key: str, row: Row) -> str:
@@ -472,12 +508,20 @@ def _row_key(key: str, row: Row) -> str:
     return hashlib.sha256((key + resolved).encode()).hexdigest()[:16]
 
 
+def _env_kwargs(cfg: ClosedLoopConfig) -> dict[str, Any]:
+    """``cfg.env_kwargs`` with the run's actuation signal in its ``sim_config`` (left out for the default)."""
+    kwargs = dict(cfg.env_kwargs)
+    if cfg.actuation_signal != "differential":
+        kwargs["sim_config"] = {**dict(kwargs.get("sim_config") or {}), "actuation_signal": cfg.actuation_signal}
+    return kwargs
+
+
 def _make_env(cfg: ClosedLoopConfig, session: str) -> Any:
     import gymnasium as gym
 
     import fdn_env  # noqa: F401  (registers the envs)
 
-    kwargs = dict(cfg.env_kwargs)
+    kwargs = _env_kwargs(cfg)
     kwargs["session"] = session
     if cfg.episode_seconds is not None:
         kwargs["episode_seconds"] = float(cfg.episode_seconds)

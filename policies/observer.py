@@ -383,6 +383,14 @@ class ObserverSource:
         self.observer = WrenchObserver(self.n_streams, cfg)
         self._std = np.asarray(cfg.std, dtype=np.float64)
 
+    @property
+    def u_kind(self) -> str:
+        """The pressure signal this observer models (``fdn_env.sim.U_KINDS``): the load pressure with
+        ``pressure_model="load"``, Δp otherwise (checked against the env by ``fdn_env.wrappers.check_u_kind``)."""
+        from fdn_env.sim import U_KINDS
+
+        return U_KINDS["load" if self.config.pressure_model == "load" else "differential"]
+
     def reset(self, stream_ids: Any = None, **kwargs: Any) -> None:
         """Forget the selected streams (None = all; indices or (S,) bool mask)."""
         self.observer.reset(stream_ids)

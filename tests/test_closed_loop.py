@@ -187,3 +187,30 @@ def test_a_study_directory_gives_one_named_row_per_run(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(FileNotFoundError, match="no training run"):
         _rl_rows(ClosedLoopConfig(policies_dir=str(tmp_path / "empty")))
+
+
+def test_load_pressure_runs_configure_the_env_observer_and_fusion_and_refuse_a_dp_checkpoint(tmp_path):
+    """``actuation_signal="load"``: the env reports the load pressure, the observer models it and the fused row's
+    bias state sits on the learned primary; an FDN trained on Δp is refused with the reason, before any episode."""
+    from estimator.testing import tiny_fdn_checkpoint
+    from policies.closed_loop import _config_key, _row_settings
+
+    cfg = ClosedLoopConfig(rows=("observer", "fused"), sessions=("soft",), episodes=1, episode_seconds=2.0,
+                           fused_primary="sensor", actuation_signal="load")
+    assert _make_env(cfg, "soft").unwrapped.u_kind == "load_pressure_pa"
+    assert _row_settings("fused", cfg)["fusion"]["bias_state"] == "primary"
+    assert _config_key(cfg) != _config_key(ClosedLoopConfig(rows=cfg.rows, sessions=cfg.sessions, episodes=1,
+                                                            episode_seconds=2.0, fused_primary="sensor"))
+    results = run_closed_loop(cfg, tmp_path / "run", progress=False)
+    assert {r["row"] for r in results} == {"observer", "fused"}
+    assert all(np.isfinite(r["estimate_bias_N"]) for r in results)
+
+    ckpt = tiny_fdn_checkpoint(tmp_path / "tiny", steps=2)
+    bad = ClosedLoopConfig(rows=("fdn",), sessions=("soft",), episodes=1, episode_seconds=1.0,
+                           checkpoint=str(ckpt), actuation_signal="load")
+    with pytest.raises(ValueError, match="trained on u_kind 'differential_pressure_pa'"):
+        run_closed_loop(bad, tmp_path / "bad", progress=False)
+    with pytest.raises(ValueError, match="actuation_signal must be one of"):
+        ClosedLoopConfig(actuation_signal="absolute")
+    with pytest.raises(ValueError, match="contradicts"):
+        ClosedLoopConfig(actuation_signal="load", env_kwargs={"sim_config": {"actuation_signal": "differential"}})

@@ -127,3 +127,23 @@ def test_the_observer_std_defaults_to_the_level_of_its_input_signal():
     assert ObserverConfig(pressure_model="load").std == LOAD_STD
     assert ObserverConfig(pressure_model="load", std=(1.0,) * 6).std == (1.0,) * 6
     assert LOAD_STD[2] < DEFAULT_STD[2] / 2  # the measured level: Δp's dominant error was the pressure level
+
+
+def test_an_observer_fed_the_other_pressure_signal_is_refused_by_the_env_check():
+    """The observer models one signal (Δp or load pressure); wrapping it, alone or fused, on an env that reports the
+    other is refused with the fix named, and the matching pressure model passes."""
+    import gymnasium as gym
+
+    import fdn_env  # noqa: F401
+    import policies  # noqa: F401  (registers "observer" and "fused")
+    from fdn_env.wrappers import check_u_kind
+
+    load_env = gym.make("fdn_env/ForceGrinding-v0", sim_config={"actuation_signal": "load"})
+    for source in (make_source("observer"), make_source("fused", primary="sensor")):
+        with pytest.raises(ValueError, match="pressure_model='load'"):
+            check_u_kind(load_env, source)
+    check_u_kind(load_env, make_source("observer", config={"pressure_model": "load"}))
+    load_model = {"config": {"pressure_model": "load"}}
+    check_u_kind(load_env, make_source("fused", primary="sensor", observer_kwargs=load_model))
+    with pytest.raises(ValueError, match="pressure_model='flow_balance'"):
+        check_u_kind(gym.make("fdn_env/ForceGrinding-v0"), make_source("observer", config={"pressure_model": "load"}))

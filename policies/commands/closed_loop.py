@@ -50,6 +50,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--fusion", default=None,
                         help='JSON of FusionConfig overrides, e.g. \'{"std_inflation": 1.0}\'')
     parser.add_argument("--figures", type=int, default=1, help="episodes per session with a trace figure")
+    parser.add_argument("--actuation-signal", default="differential", choices=["differential", "load"],
+                        help="what the env's J2-J4 pressure channels report: differential (the paper's Δp) or load "
+                             "(chamber transducers; the observer reads it, the fused bias state moves to the "
+                             "learned primary; checkpoints must be trained on it) (default: %(default)s)")
     parser.add_argument("--no-resume", action="store_true", help="recompute episodes already in --out")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -72,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         policies_dir=args.policies, dropout_at_s=args.dropout_at, dropout_s=args.dropout_s,
         dropout_mode=args.dropout_mode, gains=json.loads(args.gains) if args.gains else {},
         fusion=json.loads(args.fusion) if args.fusion else {},
-        figure_episodes=args.figures,
+        figure_episodes=args.figures, actuation_signal=args.actuation_signal,
     )
     results = run_closed_loop(cfg, args.out, progress=not args.no_progress, resume=not args.no_resume)
     print(format_table(summarise_rows(results)))
