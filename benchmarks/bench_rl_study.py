@@ -70,6 +70,12 @@ def _source_kwargs(obs: str, checkpoint: str) -> dict[str, str]:
     return {"forecaster": checkpoint} if obs == "fdn" and checkpoint != "default" else {}
 
 
+def _env_kwargs(args: argparse.Namespace) -> dict:
+    """Env overrides of every run: the J2–J4 pressure signal (``SimConfig.actuation_signal``) when not Δp."""
+    signal = getattr(args, "actuation_signal", "differential")
+    return {} if signal == "differential" else {"sim_config": {"actuation_signal": signal}}
+
+
 def run_study(args: argparse.Namespace) -> None:
     """Train and evaluate every pending (obs, seed) run of ``args`` in turn."""
     from policies.sb3 import evaluate_run, train_policy
@@ -87,6 +93,13 @@ def run_study(args: argparse.Namespace) -> None:
                              "directory written by fdn train)")
     # seed-major order: a study stopped part-way has every mode at the same number of seeds
     runs = [(obs, seed) for seed in args.seeds for obs in args.obs]
+    for obs, seed in runs:  # one study, one pressure signal: refuse to resume runs made with another
+        path = out / obs / f"seed{seed}" / "run.json"
+        if path.is_file():
+            kw = json.loads(path.read_text(encoding="utf-8")).get("env_kwargs") or {}
+            if kw.get("sim_config", {}).get("actuation_signal", "differential") != args.actuation_signal:
+                raise SystemExit(f"{path}: that run used another actuation signal than --actuation-signal "
+                                 f"{args.actuation_signal}; use another --out")
     pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]
     if args.reevaluate:  # finished runs evaluated on fewer episodes than asked: evaluate again, train nothing
         for obs, seed in runs:
@@ -105,7 +118,8 @@ def run_study(args: argparse.Namespace) -> None:
         if args.dry_run:
             continue
         t0 = time.perf_counter()
-        config = train_policy("ppo", obs, args.steps, seed, run_dir, env_id=ENV_ID, n_envs=args.n_envs,
+        config = train_policy("ppo", obs, args.steps, seed, run_dir, env_id=ENV_ID, env_kwargs=_env_kwargs(args),
+                              n_envs=args.n_envs,
                               eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, progress_bar=False,
                               source_kwargs=_source_kwargs(obs, args.checkpoint))
         rows = evaluate_run(run_dir, episodes=args.episodes, seed=EVAL_SEED)
@@ -173,7 +187,8 @@ def report(args: argparse.Namespace) -> None:
         writer.writeheader()
         writer.writerows(table)
     by = {r["policy"]: r for r in table}
-    lines = [f"PPO on `{ENV_ID}`, {args.steps} env steps per run, mean ± std over training seeds of each run's "
+    signal = "" if args.actuation_signal == "differential" else f" (pressure signal: {args.actuation_signal})"
+    lines = [f"PPO on `{ENV_ID}`{signal}, {args.steps} env steps per run, mean ± std over training seeds of each run's "
              f"mean over {args.episodes} evaluation episodes (seeds {EVAL_SEED}..); scripted baselines: mean ± std "
              "over the same episodes.", "",
              "| policy | seeds | " + " | ".join(REPORT_COLUMNS) + " |", "|---|---|" + "---|" * len(REPORT_COLUMNS)]
@@ -212,6 +227,9 @@ def main() -> None:
                         help="env steps between EvalCallback evaluations (learning curve points) [25000]")
     parser.add_argument("--eval-episodes", type=int, default=3, help="episodes per EvalCallback evaluation [3]")
     parser.add_argument("--checkpoint", default="default", help="FDN checkpoint for --obs fdn [default: shipped]")
+    parser.add_argument("--actuation-signal", default="differential", choices=["differential", "load"],
+                        help="the env's J2-J4 pressure signal for every run (the --obs fdn checkpoint must be trained "
+                             "on it) [differential]")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the table and the figure")
     parser.add_argument("--no-baselines", action="store_true", help="leave the scripted baselines out of the table")
     parser.add_argument("--dry-run", action="store_true", help="list the pending runs, train nothing")

@@ -216,3 +216,21 @@ def test_compare_budgets_reads_both_directories(tmp_path: Path, capsys) -> None:
     assert "1.00 (lstm) → 0.60 (lstm)" in out and "+50.0 % (lstm) → +0.0 % (lstm)" in out
     assert mod.main([str(low), str(tmp_path / "missing")]) == 2
     assert "missing" in capsys.readouterr().err
+
+
+def test_rl_study_refuses_to_resume_runs_made_with_another_pressure_signal(tmp_path: Path) -> None:
+    """``bench_rl_study.py --actuation-signal load`` on a study directory whose runs used Δp stops before training,
+    naming the run; the same directory with the Δp signal resumes (here: a dry run)."""
+    import subprocess
+    import sys
+
+    run = tmp_path / "study" / "proprio" / "seed0"
+    run.mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"obs": "proprio", "env_kwargs": {}, "finished": False}))
+    script = Path(__file__).parents[1] / "benchmarks" / "bench_rl_study.py"
+    base = [sys.executable, str(script), "--out", str(tmp_path / "study"), "--obs", "proprio", "--seeds", "0",
+            "--dry-run"]
+    bad = subprocess.run(base + ["--actuation-signal", "load"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "another actuation signal" in bad.stderr and "seed0" in bad.stderr
+    ok = subprocess.run(base, capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stderr
