@@ -67,7 +67,7 @@ def _read_rows(path: Path) -> list[dict[str, float]]:
 
 
 def _source_kwargs(obs: str, checkpoint: str) -> dict[str, str]:
-    return {"forecaster": checkpoint} if obs == "fdn" and checkpoint != "default" else {}
+    return {"forecaster": checkpoint} if obs in ("fdn", "fused") and checkpoint != "default" else {}
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict:
@@ -81,7 +81,7 @@ def run_study(args: argparse.Namespace) -> None:
     from policies.sb3 import evaluate_run, train_policy
 
     out = Path(args.out)
-    if "fdn" in args.obs:  # fail before hours of training, not in the middle
+    if {"fdn", "fused"} & set(args.obs):  # fail before hours of training, not in the middle
         from estimator.weights import resolve_checkpoint
 
         try:
@@ -220,7 +220,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300_000, help="PPO env steps per run [300000]")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds [0 1 2]")
     parser.add_argument("--obs", nargs="+", default=["proprio", "sensor", "fdn", "delayed"],
-                        choices=["proprio", "sensor", "fdn", "delayed"], help="observation modes [all four]")
+                        choices=["proprio", "sensor", "fdn", "delayed", "fused", "observer"],
+                        help="observation modes [proprio sensor fdn delayed]")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per run [10]")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs per run [the YAML's n_envs]")
     parser.add_argument("--eval-freq", type=int, default=25_000,

@@ -359,16 +359,18 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
 
 
 def _observer_config(cfg: ClosedLoopConfig) -> dict[str, Any]:
-    """The observer's settings for the env's actuation signal (its load mode reads the load pressure)."""
-    return {"pressure_model": "load"} if cfg.actuation_signal == "load" else {}
+    """The observer's settings for the env's actuation signal (:mod:`policies.pressure_signal`)."""
+    from policies.pressure_signal import source_defaults
+
+    return dict(source_defaults("observer", cfg.actuation_signal).get("config", {}))
 
 
 def _fusion_overrides(cfg: ClosedLoopConfig) -> dict[str, Any]:
-    """The fused row's ``FusionConfig`` overrides: ``cfg.fusion``, with the bias state on the learned primary by
-    default when the observer reads the load pressure (then the observer pins the force level)."""
-    if cfg.actuation_signal == "load":
-        return {"bias_state": "primary", **cfg.fusion}
-    return dict(cfg.fusion)
+    """The fused row's ``FusionConfig`` overrides: the signal's defaults (:mod:`policies.pressure_signal`), then
+    ``cfg.fusion``."""
+    from policies.pressure_signal import source_defaults
+
+    return {**source_defaults("fused", cfg.actuation_signal).get("config", {}), **cfg.fusion}
 
 
 def _rl_rows(cfg: ClosedLoopConfig) -> list[Row]:

@@ -64,7 +64,7 @@ __all__ = [
 ]
 
 ALGOS = ("ppo", "sac")
-OBS_MODES = ("proprio", "sensor", "delayed", "fdn")
+OBS_MODES = ("proprio", "sensor", "delayed", "fdn", "fused", "observer")
 DEFAULT_ENV_ID = "fdn_env/ForceGrinding-v0"
 #: first seed of the evaluation episodes (disjoint from the training envs' seeds)
 EVAL_SEED_BASE = 1_000_000
@@ -161,13 +161,15 @@ def _env_static_seconds(env_id: str, env_kwargs: dict[str, Any]) -> float:
 
 def wrap_wrench(venv: Any, obs: str, env_id: str, env_kwargs: dict[str, Any],
                 source_kwargs: dict[str, Any] | None = None, horizons_s: tuple[float, ...] = (0.1,)) -> Any:
-    """Add the wrench estimate of source ``obs`` ("sensor" | "delayed" | "fdn") to every observation of ``venv``.
+    """Add the wrench estimate of source ``obs`` ("sensor" | "delayed" | "fdn" | "fused" | "observer") to every
+    observation of ``venv``.
 
     Uses ``fdn_env.wrappers.VecWrenchObservation`` (one batched source call per step; ``wrench_mean``,
     ``wrench_std`` at ``horizons_s`` and ``wrench_valid`` keys). ``source_kwargs`` go to
     ``estimator.sources.make_source`` (e.g. ``{"forecaster": "DIR"}`` for an FDN checkpoint other than the shipped
     default); the source's offset window ``static_s`` defaults to the env's static phase (``static_seconds``), so
-    it never averages a contact force.
+    it never averages a contact force. The model-observer sources ("fused", "observer") get the settings of the
+    env's pressure signal (:func:`policies.pressure_signal.source_defaults`) unless ``source_kwargs`` says otherwise.
     """
     if obs not in OBS_MODES or obs == "proprio":
         raise ValueError(f"wrap_wrench: obs must be one of {OBS_MODES[1:]}, got {obs!r}")
@@ -176,7 +178,10 @@ def wrap_wrench(venv: Any, obs: str, env_id: str, env_kwargs: dict[str, Any],
     except ImportError as exc:  # the wrappers module (issue 8, contract §1/§2) is not in this build
         raise RuntimeError(f"--obs {obs} needs fdn_env.wrappers.VecWrenchObservation, which is not available "
                            f"({exc}); use --obs proprio") from exc
-    kw = {"static_s": _env_static_seconds(env_id, env_kwargs), **dict(source_kwargs or {})}
+    from policies.pressure_signal import env_actuation_signal, source_defaults
+
+    kw = {"static_s": _env_static_seconds(env_id, env_kwargs),
+          **source_defaults(obs, env_actuation_signal(env_kwargs)), **dict(source_kwargs or {})}
     return VecWrenchObservation(venv, obs, horizons_s=horizons_s, source_kwargs=kw)
 
 

@@ -112,7 +112,7 @@ def test_wrench_observation_modes(tmp_path, obs):
                          hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy", progress_bar=False)
         return
     source_kwargs = {}
-    if obs == "fdn":
+    if obs in ("fdn", "fused"):
         from estimator.testing import tiny_fdn_checkpoint
 
         source_kwargs = {"forecaster": str(tiny_fdn_checkpoint(tmp_path / "tiny", steps=5))}
@@ -128,6 +128,22 @@ def test_wrench_observation_modes(tmp_path, obs):
     venv.close()
     rows = evaluate_run(tmp_path / obs, episodes=1, write=False)
     assert np.isfinite(rows[0]["return"]) and rows[0]["steps"] == 70  # 0.7 s episode
+
+
+def test_model_observer_observations_follow_the_envs_pressure_signal():
+    """On a load-pressure env the "observer" and "fused" observation sources read the load pressure (and the fused
+    filter's bias state sits on the primary) without being told; on Δp they keep the Δp model."""
+    load_env = {**SHORT_ENV, "sim_config": {"actuation_signal": "load"}}
+    for env_kwargs, model, bias in ((load_env, "load", "primary"), (SHORT_ENV, "flow_balance", "observer")):
+        venv = make_vec_env(ENV_ID, "observer", 1, 0, env_kwargs, "dummy")
+        assert venv.source.source.config.pressure_model == model
+        obs = venv.reset()
+        assert np.all(np.isfinite(obs["wrench_mean"]))
+        venv.close()
+        venv = make_vec_env(ENV_ID, "fused", 1, 0, env_kwargs, "dummy", source_kwargs={"primary": "sensor"})
+        fused = venv.source.source
+        assert fused.observer.config.pressure_model == model and fused.config.bias_state == bias
+        venv.close()
 
 
 @pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="rl_zoo3 not installed (extra 'rl')")

@@ -1,0 +1,40 @@
+"""Source settings that follow the env's J2–J4 pressure signal (``SimConfig.actuation_signal``).
+
+With Δp transducers (the paper's, the default) the model observer must guess the chamber-pressure level
+(``pressure_model="flow_balance"``) and is the biased source, so the fused filter's slowly varying bias state sits on
+it. With the load pressure p_A − (A_B/A_A) p_B of two chamber transducers the observer reads the cylinders' force
+directly (``pressure_model="load"``) and pins the level, so the bias state belongs on the learned primary
+(``docs/dev/loop-bias-notes.md``, finding 6). One function says so for every consumer: the closed-loop harness and
+the SB3 observation wrappers.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["env_actuation_signal", "source_defaults"]
+
+
+def env_actuation_signal(env_kwargs: dict[str, Any] | None) -> str:
+    """The actuation signal ``gym.make`` overrides select: ``env_kwargs["sim_config"]["actuation_signal"]`` (a dict or
+    a ``SimConfig``), ``"differential"`` when not given."""
+    sim_config = dict(env_kwargs or {}).get("sim_config")
+    if sim_config is None:
+        return "differential"
+    if isinstance(sim_config, dict):
+        return str(sim_config.get("actuation_signal", "differential"))
+    return str(getattr(sim_config, "actuation_signal", "differential"))
+
+
+def source_defaults(name: str, actuation_signal: str) -> dict[str, Any]:
+    """Keyword defaults of ``estimator.sources.make_source(name, ...)`` for an env reporting ``actuation_signal``:
+    empty for Δp and for sources without a model observer; for the load pressure the observer's
+    ``config={"pressure_model": "load"}`` and, for ``"fused"``, the observer's config and the filter's
+    ``bias_state="primary"``."""
+    if actuation_signal != "load":
+        return {}
+    if name == "observer":
+        return {"config": {"pressure_model": "load"}}
+    if name == "fused":
+        return {"observer_kwargs": {"config": {"pressure_model": "load"}}, "config": {"bias_state": "primary"}}
+    return {}
