@@ -198,7 +198,8 @@ def test_load_pressure_runs_configure_the_env_observer_and_fusion_and_refuse_a_d
     cfg = ClosedLoopConfig(rows=("observer", "fused"), sessions=("soft",), episodes=1, episode_seconds=2.0,
                            fused_primary="sensor", actuation_signal="load")
     assert _make_env(cfg, "soft").unwrapped.u_kind == "load_pressure_pa"
-    assert _row_settings("fused", cfg)["fusion"]["bias_state"] == "primary"
+    fusion = _row_settings("fused", cfg)["fusion"]
+    assert fusion["bias_state"] == "primary" and list(fusion["observer_noise_std"]) == [100.0, 45.0, 60.0]
     assert _config_key(cfg) != _config_key(ClosedLoopConfig(rows=cfg.rows, sessions=cfg.sessions, episodes=1,
                                                             episode_seconds=2.0, fused_primary="sensor"))
     results = run_closed_loop(cfg, tmp_path / "run", progress=False)
