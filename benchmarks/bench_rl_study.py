@@ -72,8 +72,9 @@ def _source_kwargs(obs: str, checkpoint: str) -> dict[str, str]:
 
 def _env_kwargs(args: argparse.Namespace) -> dict:
     """Env overrides of every run: the J2–J4 pressure signal (``SimConfig.actuation_signal``) when not Δp."""
-    signal = getattr(args, "actuation_signal", "differential")
-    return {} if signal == "differential" else {"sim_config": {"actuation_signal": signal}}
+    from policies.pressure_signal import with_actuation_signal
+
+    return with_actuation_signal({}, getattr(args, "actuation_signal", "differential"))
 
 
 def run_study(args: argparse.Namespace) -> None:

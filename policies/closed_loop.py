@@ -118,11 +118,12 @@ class ClosedLoopConfig:
         if self.actuation_signal not in ACTUATION_SIGNALS:
             raise ValueError(f"ClosedLoopConfig.actuation_signal must be one of {ACTUATION_SIGNALS}, "
                              f"got {self.actuation_signal!r}")
-        sim_config = dict(self.env_kwargs.get("sim_config") or {})
-        if sim_config.get("actuation_signal", self.actuation_signal) != self.actuation_signal:
-            raise ValueError(f"ClosedLoopConfig: env_kwargs sim_config actuation_signal "
-                             f"{sim_config['actuation_signal']!r} contradicts actuation_signal "
-                             f"{self.actuation_signal!r}")
+        from policies.pressure_signal import env_actuation_signal
+
+        given = env_actuation_signal(self.env_kwargs)
+        if self.env_kwargs.get("sim_config") is not None and given != self.actuation_signal:
+            raise ValueError(f"ClosedLoopConfig: env_kwargs sim_config actuation_signal {given!r} contradicts "
+                             f"actuation_signal {self.actuation_signal!r}")
         if int(self.episodes) != self.episodes or self.episodes < 1:
             raise ValueError(f"ClosedLoopConfig.episodes must be a positive integer, got {self.episodes!r}")
         if self.dropout_mode not in ("nan", "missing", "raise"):
@@ -405,7 +406,9 @@ def _rl_episode(run_dir: Path, cfg: ClosedLoopConfig, session: str, seed: int, c
     key = (str(run_dir), session)
     if key not in cache:
         config = load_run(run_dir)
-        trained_on = dict(config.env_kwargs.get("sim_config") or {}).get("actuation_signal", "differential")
+        from policies.pressure_signal import env_actuation_signal
+
+        trained_on = env_actuation_signal(config.env_kwargs)
         if trained_on != cfg.actuation_signal:
             raise ValueError(f"closed-loop: the policy {run_dir} was trained with actuation_signal {trained_on!r} "
                              f"(its observation's dp channels), the run uses {cfg.actuation_signal!r}")
@@ -512,10 +515,9 @@ def _row_key(key: str, row: Row) -> str:
 
 def _env_kwargs(cfg: ClosedLoopConfig) -> dict[str, Any]:
     """``cfg.env_kwargs`` with the run's actuation signal in its ``sim_config`` (left out for the default)."""
-    kwargs = dict(cfg.env_kwargs)
-    if cfg.actuation_signal != "differential":
-        kwargs["sim_config"] = {**dict(kwargs.get("sim_config") or {}), "actuation_signal": cfg.actuation_signal}
-    return kwargs
+    from policies.pressure_signal import with_actuation_signal
+
+    return with_actuation_signal(cfg.env_kwargs, cfg.actuation_signal)
 
 
 def _make_env(cfg: ClosedLoopConfig, session: str) -> Any:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["env_actuation_signal", "source_defaults"]
+__all__ = ["env_actuation_signal", "source_defaults", "with_actuation_signal"]
 
 
 def env_actuation_signal(env_kwargs: dict[str, Any] | None) -> str:
@@ -26,6 +26,22 @@ def env_actuation_signal(env_kwargs: dict[str, Any] | None) -> str:
     if isinstance(sim_config, dict):
         return str(sim_config.get("actuation_signal", "differential"))
     return str(getattr(sim_config, "actuation_signal", "differential"))
+
+
+def with_actuation_signal(env_kwargs: dict[str, Any] | None, actuation_signal: str) -> dict[str, Any]:
+    """A copy of ``env_kwargs`` whose ``sim_config`` (a dict or a ``SimConfig``) reports ``actuation_signal``; the
+    default Δp adds nothing, so ``gym.make`` gets exactly the caller's overrides."""
+    from dataclasses import is_dataclass, replace
+
+    kwargs = dict(env_kwargs or {})
+    if actuation_signal == "differential" and env_actuation_signal(kwargs) == "differential":
+        return kwargs
+    sim_config = kwargs.get("sim_config")
+    if is_dataclass(sim_config):
+        kwargs["sim_config"] = replace(sim_config, actuation_signal=actuation_signal)
+    else:
+        kwargs["sim_config"] = {**dict(sim_config or {}), "actuation_signal": actuation_signal}
+    return kwargs
 
 
 def source_defaults(name: str, actuation_signal: str) -> dict[str, Any]:
