@@ -154,6 +154,19 @@ def _baseline_rows(episodes: int) -> dict[str, list[dict[str, float]]]:
     }
 
 
+def gap_closure_spread(proprio: list[float], sensor: list[float], fdn: list[float]) -> tuple[float, float, float]:
+    """How well the seeds resolve the share of the proprio → sensor return gap that fdn closes: the closure
+    (f − p) / (s − p) for every choice of one training seed per mode (the seeds are independent runs, so any
+    combination is as likely as the seed-mean one). Returns the median and the 10th and 90th percentiles over the
+    combinations whose gap is positive (NaN when none is; a near-zero gap makes single ratios huge, hence
+    percentiles rather than the extremes)."""
+    values = [(f - p) / (s - p) for p in proprio for s in sensor for f in fdn if s > p]
+    if not values:
+        return float("nan"), float("nan"), float("nan")
+    lo, med, hi = np.percentile(values, [10, 50, 90])
+    return float(med), float(lo), float(hi)
+
+
 def report(args: argparse.Namespace) -> None:
     """Write ``study.md``, ``study.csv`` and ``learning_curves.png`` from the finished runs under ``args.out``."""
     from policies.sb3 import plot_learning_curves
@@ -204,7 +217,11 @@ def report(args: argparse.Namespace) -> None:
         gap = rs - rp
         closed = (rf - rp) / gap if gap != 0 else float("nan")
         ratio = float(by[names["fdn"]]["rms_force_error_N_mean"]) / float(by[names["sensor"]]["rms_force_error_N_mean"])
+        per_seed = ([run["return_mean"] for run in per_mode[m]] for m in ("proprio", "sensor", "fdn"))
+        med, lo, hi = gap_closure_spread(*per_seed)
         lines += ["", f"- return gap proprio → sensor: {gap:.1f}; closed by fdn: {100 * closed:.0f} % (target ≥ 70 %)",
+                  f"- the same over every choice of one training seed per mode: median {100 * med:.0f} %, "
+                  f"10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %",
                   f"- RMS force error fdn / sensor: {ratio:.2f} (target ≤ 1.3)"]
         if gap <= 0:
             lines.append("- proprio matches or beats sensor: on this task, force sensing does not pay (change the "

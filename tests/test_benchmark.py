@@ -234,3 +234,19 @@ def test_rl_study_refuses_to_resume_runs_made_with_another_pressure_signal(tmp_p
     assert bad.returncode != 0 and "another actuation signal" in bad.stderr and "seed0" in bad.stderr
     ok = subprocess.run(base, capture_output=True, text=True, timeout=300)
     assert ok.returncode == 0, ok.stderr
+
+
+def test_rl_study_gap_closure_spread_covers_every_seed_combination() -> None:
+    """The closure's spread runs over every choice of one training seed per mode (percentiles 10 / 50 / 90);
+    combinations with no positive gap are left out."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_rl_study", Path(__file__).parents[1] / "benchmarks"
+                                                  / "bench_rl_study.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    med, lo, hi = mod.gap_closure_spread([-500.0, -400.0], [-300.0], [-450.0, -350.0])
+    # (f - p) / (s - p): p=-500: 0.25, 0.75; p=-400: -0.5, 0.5
+    assert (med, lo, hi) == pytest.approx(tuple(np.percentile([0.25, 0.75, -0.5, 0.5], [50, 10, 90])))
+    assert lo < 0.0 < med < hi < 0.75
+    assert np.isnan(mod.gap_closure_spread([-300.0], [-400.0], [-350.0])[0])
