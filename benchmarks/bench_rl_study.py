@@ -94,11 +94,13 @@ def run_study(args: argparse.Namespace) -> None:
                              "directory written by fdn train)")
     # seed-major order: a study stopped part-way has every mode at the same number of seeds
     runs = [(obs, seed) for seed in args.seeds for obs in args.obs]
+    from policies.pressure_signal import env_actuation_signal
+
     for obs, seed in runs:  # one study, one pressure signal: refuse to resume runs made with another
         path = out / obs / f"seed{seed}" / "run.json"
         if path.is_file():
-            kw = json.loads(path.read_text(encoding="utf-8")).get("env_kwargs") or {}
-            if kw.get("sim_config", {}).get("actuation_signal", "differential") != args.actuation_signal:
+            kw = json.loads(path.read_text(encoding="utf-8")).get("env_kwargs")
+            if env_actuation_signal(kw) != args.actuation_signal:
                 raise SystemExit(f"{path}: that run used another actuation signal than --actuation-signal "
                                  f"{args.actuation_signal}; use another --out")
     pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]

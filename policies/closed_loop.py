@@ -322,6 +322,7 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
     import policies  # noqa: F401  (registers "observer" and "fused")
     from estimator.sources import make_source
     from fdn_env.wrappers import check_u_kind
+    from policies.pressure_signal import source_defaults
 
     hs = (float(cfg.fdn_horizon_s),)
 
@@ -339,15 +340,16 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
             src = make_source("fdn", forecaster=cfg.baseline_checkpoint, horizons_s=hs, static_s=static_s)
         elif name == "fused":
             extra = {"forecaster": cfg.checkpoint} if cfg.fused_primary == "fdn" else {}
+            observer_kwargs = source_defaults("fused", cfg.actuation_signal).get("observer_kwargs", {})
             src = make_source("fused", primary=cfg.fused_primary, horizons_s=hs, static_s=static_s,
-                              config=_fusion_overrides(cfg), observer_kwargs={"config": _observer_config(cfg)},
-                              **extra)
+                              config=_fusion_overrides(cfg), observer_kwargs=observer_kwargs, **extra)
             check_u_kind(env, src)
             # the dropout hits the learned estimator only: the fusion coasts on the observer
             src.primary = _dropped(cfg, src.primary, dt)
             return _guard(src)
         elif name == "observer":
-            src = make_source("observer", horizons_s=hs, static_s=static_s, config=_observer_config(cfg))
+            src = make_source("observer", horizons_s=hs, static_s=static_s,
+                              **source_defaults("observer", cfg.actuation_signal))
         else:  # any other registered source (e.g. a baseline): try the protocol's common keywords
             try:
                 src = make_source(name, horizons_s=hs, static_s=static_s)
@@ -357,13 +359,6 @@ def _source_factory(name: str, cfg: ClosedLoopConfig) -> Callable[[Any], Any]:
         return _guard(_dropped(cfg, src, dt))
 
     return make
-
-
-def _observer_config(cfg: ClosedLoopConfig) -> dict[str, Any]:
-    """The observer's settings for the env's actuation signal (:mod:`policies.pressure_signal`)."""
-    from policies.pressure_signal import source_defaults
-
-    return dict(source_defaults("observer", cfg.actuation_signal).get("config", {}))
 
 
 def _fusion_overrides(cfg: ClosedLoopConfig) -> dict[str, Any]:
