@@ -169,6 +169,26 @@ def gap_closure_spread(proprio: list[float], sensor: list[float], fdn: list[floa
     return float(med), float(lo), float(hi)
 
 
+def seeds_to_resolve(proprio: list[float], sensor: list[float], other: list[float], half_width: float = 0.1) -> float:
+    """Training seeds per mode for which the seed-mean gap closure c = (o − p) / (s − p) has a standard error of
+    ``half_width`` (0.1 = ±10 points), by the delta method on the observed per-seed returns:
+    n = (σ_o² + (1 − c)² σ_p² + c² σ_s²) / (half_width · (s − p))². NaN with fewer than 2 seeds in a mode or a
+    gap ≤ 0."""
+    if min(len(proprio), len(sensor), len(other)) < 2:
+        return float("nan")
+    mp, ms, mo = np.mean(proprio), np.mean(sensor), np.mean(other)
+    gap = ms - mp
+    if gap <= 0:
+        return float("nan")
+    c = (mo - mp) / gap
+    var = np.var(other, ddof=1) + (1 - c) ** 2 * np.var(proprio, ddof=1) + c**2 * np.var(sensor, ddof=1)
+    return float(var / (half_width * gap) ** 2)
+
+
+#: sensorless observation modes whose gap closure the report gives (the issue's target is on ``fdn``)
+SENSORLESS = ("fdn", "fused", "observer", "delayed")
+
+
 def report(args: argparse.Namespace) -> None:
     """Write ``study.md``, ``study.csv`` and ``learning_curves.png`` from the finished runs under ``args.out``."""
     from policies.sb3 import plot_learning_curves
@@ -213,18 +233,23 @@ def report(args: argparse.Namespace) -> None:
         lines.append(f"| {r['policy']} | {r['seeds'] or '–'} | " + " | ".join(cells) + " |")
     lines += ["", "return: higher is better; force errors (true normal force − set-point, in contact) and time over "
               "the force limit: lower is better; removed volume: material removed (cm³)."]
-    names = {m: f"PPO --obs {m}" for m in ("proprio", "sensor", "fdn")}
-    if all(n in by for n in names.values()):
-        rp, rs, rf = (float(by[names[m]]["return_mean"]) for m in ("proprio", "sensor", "fdn"))
+    name = {m: f"PPO --obs {m}" for m in ("proprio", "sensor") + SENSORLESS}
+    if name["proprio"] in by and name["sensor"] in by:
+        rp, rs = (float(by[name[m]]["return_mean"]) for m in ("proprio", "sensor"))
         gap = rs - rp
-        closed = (rf - rp) / gap if gap != 0 else float("nan")
-        ratio = float(by[names["fdn"]]["rms_force_error_N_mean"]) / float(by[names["sensor"]]["rms_force_error_N_mean"])
-        per_seed = ([run["return_mean"] for run in per_mode[m]] for m in ("proprio", "sensor", "fdn"))
-        med, lo, hi = gap_closure_spread(*per_seed)
-        lines += ["", f"- return gap proprio → sensor: {gap:.1f}; closed by fdn: {100 * closed:.0f} % (target ≥ 70 %)",
-                  f"- the same over every choice of one training seed per mode: median {100 * med:.0f} %, "
-                  f"10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %",
-                  f"- RMS force error fdn / sensor: {ratio:.2f} (target ≤ 1.3)"]
+        lines += ["", f"- return gap proprio → sensor: {gap:.1f}"]
+        per_seed = {m: [run["return_mean"] for run in per_mode[m]] for m in per_mode}
+        for mode in (m for m in SENSORLESS if name[m] in by):
+            closed = (float(by[name[mode]]["return_mean"]) - rp) / gap if gap != 0 else float("nan")
+            ratio = (float(by[name[mode]]["rms_force_error_N_mean"])
+                     / float(by[name["sensor"]]["rms_force_error_N_mean"]))
+            med, lo, hi = gap_closure_spread(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
+            need = seeds_to_resolve(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
+            target = " (target ≥ 70 %)" if mode == "fdn" else ""
+            lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}; over every choice of one training seed per "
+                      f"mode: median {100 * med:.0f} %, 10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %; "
+                      f"seeds per mode for ±10 points (one standard error): {need:.0f}",
+                      f"- RMS force error {mode} / sensor: {ratio:.2f}" + (" (target ≤ 1.3)" if mode == "fdn" else "")]
         if gap <= 0:
             lines.append("- proprio matches or beats sensor: on this task, force sensing does not pay (change the "
                          "task, not the numbers)")

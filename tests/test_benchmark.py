@@ -236,17 +236,39 @@ def test_rl_study_refuses_to_resume_runs_made_with_another_pressure_signal(tmp_p
     assert ok.returncode == 0, ok.stderr
 
 
-def test_rl_study_gap_closure_spread_covers_every_seed_combination() -> None:
-    """The closure's spread runs over every choice of one training seed per mode (percentiles 10 / 50 / 90);
-    combinations with no positive gap are left out."""
+def _rl_study_module():
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("bench_rl_study", Path(__file__).parents[1] / "benchmarks"
                                                   / "bench_rl_study.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_rl_study_gap_closure_spread_covers_every_seed_combination() -> None:
+    """The closure's spread runs over every choice of one training seed per mode (percentiles 10 / 50 / 90);
+    combinations with no positive gap are left out."""
+    mod = _rl_study_module()
     med, lo, hi = mod.gap_closure_spread([-500.0, -400.0], [-300.0], [-450.0, -350.0])
     # (f - p) / (s - p): p=-500: 0.25, 0.75; p=-400: -0.5, 0.5
     assert (med, lo, hi) == pytest.approx(tuple(np.percentile([0.25, 0.75, -0.5, 0.5], [50, 10, 90])))
     assert lo < 0.0 < med < hi < 0.75
     assert np.isnan(mod.gap_closure_spread([-300.0], [-400.0], [-350.0])[0])
+
+
+def test_rl_study_seeds_to_resolve_gives_the_stated_standard_error() -> None:
+    """The seeds-per-mode estimate is what a repeated study needs: Monte Carlo studies with that many seeds per
+    mode (returns drawn with the spread the estimate saw) give a seed-mean gap closure whose standard deviation is the
+    requested ±10 points (within 20 %)."""
+    mod = _rl_study_module()
+    rng = np.random.default_rng(0)
+    means, sigma = {"p": -450.0, "s": -300.0, "o": -400.0}, 50.0
+    pilot = {k: list(rng.normal(m, sigma, 4000)) for k, m in means.items()}
+    n = round(mod.seeds_to_resolve(pilot["p"], pilot["s"], pilot["o"], half_width=0.1))
+    assert 12 <= n <= 24  # σ² (1 + (1 − c)² + c²) / (0.1 · gap)² with c = 1/3, gap = 150: 17.3
+    draws = {k: rng.normal(m, sigma, (20000, n)).mean(axis=1) for k, m in means.items()}
+    closure = (draws["o"] - draws["p"]) / (draws["s"] - draws["p"])
+    assert np.std(closure) == pytest.approx(0.1, rel=0.2)
+    assert np.isnan(mod.seeds_to_resolve([-450.0], [-300.0, -310.0], [-400.0, -390.0]))  # one seed: no spread
+    assert np.isnan(mod.seeds_to_resolve([-300.0, -290.0], [-450.0, -440.0], [-400.0, -390.0]))  # no gap
