@@ -92,6 +92,7 @@ def main() -> None:
     parser.add_argument("--scale", type=json.loads, default={}, help="scaled fields, JSON")
     parser.add_argument("--config", type=json.loads, default={}, help="SimConfig fields, JSON")
     parser.add_argument("--convergence", action="store_true", help="also the step-size convergence figures")
+    parser.add_argument("--episodes", action="store_true", help="also one line per episode")
     args = parser.parse_args()
     CONFIG.update(args.config)
     install(args.params, args.scale, args.config)
@@ -118,6 +119,13 @@ def main() -> None:
           f"d_z {span('d_z_m', 1e3, 1)} mm; LOO R² median {np.median(list(r2.values())):.2f}, min "
           f"{min(r2.values()):.2f} ({min(r2, key=r2.get)}); drum speed max {speeds.max():.2f} m/s, "
           f"largest episode p99 {max(np.percentile(r[4], 99) for r in res):.2f} m/s")
+    if args.episodes:
+        for r, f in zip(res, figs, strict=True):
+            plan = r[0].metadata.get("plan", {})
+            print(f"  {f['name']:8s} {f['session']:5s} {f['duration_s']:6.1f} s, max|f| {f['max_force_n']:5.0f} N, "
+                  f"max|m| {f['max_moment_nm']:5.1f} Nm, d_x {1e3 * f['d_x_m']:5.1f} mm (plan "
+                  f"{1e3 * plan.get('d_x', float('nan')):5.1f}), d_z {1e3 * f['d_z_m']:4.1f} mm, LOO R² "
+                  f"{r2[f['name']]:.2f}, drum speed max {r[4].max():.2f} m/s")
     if args.convergence:  # the benchmark's own figures, on the wrapped simulator (imported after install)
         spec = importlib.util.spec_from_file_location(
             "bench_step_convergence", Path(__file__).parents[2] / "benchmarks" / "bench_step_convergence.py")
