@@ -46,6 +46,9 @@ class ArmGeometry:
             tuned on the grinder's own mass and inertia): uncoupled natural frequency, Hz, and damping ratio, -
             (vibration-isolating elastomer mounts: 5–20 Hz, ζ 0.05–0.3; ``mount_hz = 0`` makes the mount rigid).
         mount_rot_hz: uncoupled natural frequency of the mount's three rocking hinges, Hz (0: rigid in rotation).
+        mount_travel, mount_tilt: travel of the mount's snubbers (the stops of an isolator's rated deflection) in
+            translation, m, and rotation, rad; the stops are MuJoCo joint limits with a damped constraint of time
+            constant ``mount_stop_s`` (critically damped); 0 = no stop.
         block_*: gypsum block box (centre x, half sizes, top height), m.
     """
 
@@ -69,6 +72,9 @@ class ArmGeometry:
     mount_hz: float = 10.0
     mount_zeta: float = 0.15
     mount_rot_hz: float = 10.0
+    mount_travel: float = 0.0
+    mount_tilt: float = 0.0
+    mount_stop_s: float = 0.005
     block_x0: float = 0.60
     block_x1: float = 1.10
     block_half_y: float = 0.10
@@ -91,9 +97,18 @@ class ArmGeometry:
         return asdict(self)
 
 
+def _check_mount(g: ArmGeometry) -> None:
+    for name in ("mount_travel", "mount_tilt"):
+        if not getattr(g, name) >= 0.0:
+            raise ValueError(f"ArmGeometry.{name} must be >= 0 (0 = no stop), got {getattr(g, name)!r}")
+    if (g.mount_travel > 0.0 or g.mount_tilt > 0.0) and not g.mount_stop_s > 0.0:
+        raise ValueError(f"ArmGeometry.mount_stop_s must be > 0 s, got {g.mount_stop_s!r}")
+
+
 def _mount_joints(g: ArmGeometry, tool_drop: float) -> str:
     """MJCF joints of the elastomer tool mount: three slides and three hinges at the grinder's flange with stiffness
     ``m ω²`` (``I ω²`` about the flange) and damping ``2 ζ √(k m)``, ω = 2π ``mount_hz``; empty when rigid."""
+    _check_mount(g)
     if g.mount_hz <= 0.0:
         return ""
     w = 2.0 * math.pi * g.mount_hz
@@ -110,7 +125,11 @@ def _mount_joints(g: ArmGeometry, tool_drop: float) -> str:
     for name, kind, axis, inertia, omega in joints:
         k = inertia * omega * omega
         c = 2.0 * g.mount_zeta * math.sqrt(k * inertia)
-        rows.append(f'<joint name="{name}" type="{kind}" axis="{axis}" stiffness="{k:.6g}" damping="{c:.6g}"/>')
+        stop = g.mount_travel if kind == "slide" else g.mount_tilt
+        limit = (f' limited="true" range="{-stop:.6g} {stop:.6g}" solreflimit="{g.mount_stop_s:.6g} 1"'
+                 if stop > 0.0 else "")
+        rows.append(f'<joint name="{name}" type="{kind}" axis="{axis}" stiffness="{k:.6g}" damping="{c:.6g}"'
+                    f'{limit}/>')
     pad = "\n" + " " * 22
     return pad + pad.join(rows)
 

@@ -85,6 +85,11 @@ class SimConfig:
         if self.actuation_signal not in ACTUATION_SIGNALS:
             raise ValueError(f"SimConfig.actuation_signal must be one of {ACTUATION_SIGNALS}, "
                              f"got {self.actuation_signal!r}")
+        g = self.geometry
+        stops = isinstance(g, ArmGeometry) and (g.mount_travel > 0.0 or g.mount_tilt > 0.0)
+        if stops and g.mount_stop_s < 2.0 * self.physics_dt:  # MuJoCo would clamp it: the stop would follow h
+            raise ValueError(f"SimConfig: geometry.mount_stop_s ({g.mount_stop_s} s) must be >= 2 x physics_dt "
+                             f"({self.physics_dt} s)")
 
     @classmethod
     def from_any(cls, config: SimConfig | dict | None) -> SimConfig:

@@ -57,6 +57,40 @@ def test_tool_mount_joints_have_the_documented_frequency_and_damping():
         assert c / (2 * math.sqrt(k * inertia)) == pytest.approx(g.mount_zeta, rel=1e-4), name
 
 
+def test_mount_snubbers_hold_the_grinder_within_their_travel_under_push_down():
+    """With ``mount_travel`` / ``mount_tilt`` the mount's joints are limited (a damped stop), so a full push-down into
+    the stiff block that swings the unlimited mount by tens of mm stays within the travel (plus the soft stop's small
+    give); with none set the model has no joint limit on the mount at all."""
+    import gymnasium as gym
+
+    import fdn_env  # noqa: F401  (registers the envs)
+
+    free = build_model(ArmGeometry())
+    assert not any(free.jnt_limited[free.joint(n).id] for n in MOUNT)
+    peaks = []
+    for geo in ({}, {"mount_travel": 0.003, "mount_tilt": 0.03}):
+        env = gym.make("fdn_env/Grinding-v0", session="stiff", episode_seconds=3.0, sim_config={"geometry": geo})
+        env.reset(seed=3)
+        data = env.unwrapped.sim.data
+        peak = np.zeros(6)
+        while True:
+            _, _, terminated, truncated, info = env.step(np.array([0.0, -1.0], dtype=np.float32))
+            peak = np.maximum(peak, np.abs(data.qpos[N_ARM:N_ARM + 6]))
+            assert not info["diverged"]
+            if terminated or truncated:
+                break
+        env.close()
+        peaks.append(peak)
+    unlimited, limited = peaks
+    with pytest.raises(ValueError, match="mount_stop_s"):
+        SimConfig(physics_dt=0.004, control_dt=0.008, geometry=ArmGeometry(mount_travel=0.003, mount_stop_s=0.005))
+    with pytest.raises(ValueError, match="mount_travel"):
+        build_model(ArmGeometry(mount_travel=-0.001))
+    assert unlimited[[0, 2]].max() > 0.010 and unlimited[4] > 0.1  # x / z slide and pitch rocking swing far
+    assert np.all(limited[:3] <= 0.003 + 0.0015)
+    assert limited[4] <= 0.03 + 0.015
+
+
 def test_planar_kinematics_match_mujoco():
     geom = ArmGeometry()
     m = build_model(geom)
