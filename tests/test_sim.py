@@ -82,13 +82,13 @@ def test_mount_snubbers_hold_the_grinder_within_their_travel_under_push_down():
         env.close()
         peaks.append(peak)
     unlimited, limited = peaks
-    with pytest.raises(ValueError, match="mount_stop_s"):
-        SimConfig(physics_dt=0.004, control_dt=0.008, geometry=ArmGeometry(mount_travel=0.003, mount_stop_s=0.005))
-    with pytest.raises(ValueError, match="mount_travel"):
-        build_model(ArmGeometry(mount_travel=-0.001))
     assert unlimited[[0, 2]].max() > 0.010 and unlimited[4] > 0.1  # x / z slide and pitch rocking swing far
     assert np.all(limited[:3] <= 0.003 + 0.0015)
     assert limited[4] <= 0.03 + 0.015
+    with pytest.raises(ValueError, match="mount_stop_s"):  # MuJoCo would clamp a stop faster than 2 steps
+        SimConfig(physics_dt=0.004, control_dt=0.008, geometry=ArmGeometry(mount_travel=0.003, mount_stop_s=0.005))
+    with pytest.raises(ValueError, match="mount_travel"):
+        build_model(ArmGeometry(mount_travel=-0.001))
 
 
 def test_planar_kinematics_match_mujoco():

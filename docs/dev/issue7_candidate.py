@@ -65,14 +65,12 @@ def install(params: dict, scale: dict, config: dict) -> None:
     sim.sample_session = sample
     if config:
         run = dataset.simulate_episode
+        base = dict(config)
 
         def simulate(*args, config=None, **kwargs):
-            return run(*args, config={**CONFIG, **(config or {})}, **kwargs)
+            return run(*args, config={**base, **(config or {})}, **kwargs)
 
         dataset.simulate_episode = simulate
-
-
-CONFIG: dict = {}
 
 
 def _episode(spec):
@@ -94,7 +92,6 @@ def main() -> None:
     parser.add_argument("--convergence", action="store_true", help="also the step-size convergence figures")
     parser.add_argument("--episodes", action="store_true", help="also one line per episode")
     args = parser.parse_args()
-    CONFIG.update(args.config)
     install(args.params, args.scale, args.config)
     with ProcessPoolExecutor(2) as ex:
         res = list(ex.map(_episode, default_specs(seed=args.seed)))
@@ -140,6 +137,7 @@ def main() -> None:
                 print(f"  {session} seed {seed}, h = 0.25 / 1 ms: "
                       + " ".join(f"{k} x{v:.2f}" for k, v in ratios.items()))
         print(f"  largest deviation {100 * worst:.1f} % (target <= 10 %)")
+
 
 if __name__ == "__main__":
     main()
