@@ -6,9 +6,11 @@ For each base seed, simulates the default 12-episode dataset (``fdn_env.generate
 plan-driven durations, the episodes ``fdn simulate --seed K`` writes) and prints, per dataset and pooled over all of
 them: HF (> 1 Hz) share of the processed wrench and of the noise-free true wrench (both low-passed at 15 Hz as in
 ``fdn_env.fidelity``), raw-sensor energy at <= 15 Hz, per-episode max |f| / max |m| ranges, d_z / d_x / |E[v_x]|
-ranges, stiff > soft, and the leave-one-out R² of the linear map [Δp, q] -> 1 Hz wrench in contact. Targets
+ranges, stiff > soft, the leave-one-out R² of the linear map [Δp, q] -> 1 Hz wrench in contact, and the share of
+the traverse phase the drum spends in contact (a bouncing drum adds 1-15 Hz energy by losing the cut). Targets
 (``fdn_env.fidelity.TARGETS`` and issue 7): HF 78-92 % (sensor and true), <= 15 Hz >= 90 %, max |f| 80-700 N and
-max |m| 20-200 Nm for every episode, LOO R² median >= 0.7 and every episode >= 0.4.
+max |m| 20-200 Nm for every episode, LOO R² median >= 0.7 and every episode >= 0.4, in contact >= 95 % of every
+traverse.
 """
 
 from __future__ import annotations
@@ -62,6 +64,9 @@ def _report(label, figs, r2):
           f"durations {rng('duration_s')} s")
     print(f"  LOO R² median {np.median(r2v):.2f}, min {r2v.min():.2f} ({min(r2, key=r2.get)}) "
           "(targets >= 0.7 / >= 0.4)")
+    in_cut = [f["traverse_contact_share"] for f in figs]
+    print(f"  drum in contact {min(in_cut):.1%}-{max(in_cut):.1%} of the traverse "
+          f"(every episode >= {TARGETS['traverse_contact_min']:.0%})")
 
 
 def main() -> None:

@@ -16,7 +16,10 @@ from estimator.episodes import Episode
 from estimator.signal import lowpass, remove_static_offset
 from fdn_env.dataset_stats import band_energy, episode_row, processed_wrench, raw_base_wrench
 
-__all__ = ["base_wrench", "processed_wrench", "episode_figures", "dataset_figures", "leave_one_out_r2", "TARGETS"]
+__all__ = [
+    "base_wrench", "processed_wrench", "traverse_contact_share", "episode_figures", "dataset_figures",
+    "leave_one_out_r2", "TARGETS",
+]
 
 #: acceptance bands of issue 3 (SI units)
 TARGETS = {
@@ -30,12 +33,31 @@ TARGETS = {
     "regression_r2_min": 0.5,
     "loo_r2_median_min": 0.7,
     "loo_r2_each_min": 0.4,
+    # stable contact (issue 7, "stable, physical contact"): a drum fed along the cut that is out of contact for
+    # more than 5 % of its traverse is bouncing, and the 1-15 Hz energy it adds is contact loss, not vibration
+    "traverse_contact_min": 0.95,
 }
 
 
 def base_wrench(episode: Episode) -> np.ndarray:
     """(N, 6) raw wrench in the base frame with the static-window mean removed (not denoised)."""
     return remove_static_offset(raw_base_wrench(episode), episode.t, episode.metadata["static_window_s"])
+
+
+def traverse_contact_share(episode: Episode) -> float:
+    """Share of the operator's traverse phase (``extras["phase"]``) the drum spends in contact; NaN without phases.
+
+    Simulated episodes carry the phase codes of ``fdn_env.operator.PHASES`` (named in ``metadata["phase_names"]``);
+    recorded ones do not. ``contact`` is "some pick is in the material", so the figure tells a bouncing drum only
+    where picks overlap in the cut, as on the sessions' 25–49-pick drums; on a drum of a few picks the gaps between
+    them count too.
+    """
+    names = episode.metadata.get("phase_names")
+    phase, contact = episode.extras.get("phase"), episode.extras.get("contact")
+    if not names or "traverse" not in names or phase is None or contact is None:
+        return float("nan")
+    traverse = np.asarray(phase) == names.index("traverse")
+    return float(np.mean(np.asarray(contact)[traverse] > 0)) if traverse.any() else float("nan")
 
 
 def episode_figures(episode: Episode) -> dict:
@@ -68,6 +90,7 @@ def episode_figures(episode: Episode) -> dict:
         "energy_gt_15hz_raw": hi15,
         "energy_le_1hz_true": lo1_true,
         "energy_gt_1hz_true": hi1_true,
+        "traverse_contact_share": traverse_contact_share(episode),
     }
 
 

@@ -11,6 +11,12 @@ session feed while holding depth), ``retract`` (+z out of the cut), ``hold`` (st
 Human-like variability: piecewise-constant joystick segments (0.3–3 s, log-normal speed gain, smoothed ramps),
 pauses (Poisson), a slow depth-perception wobble, pitch wobble, and a force reflex (back off and slow down when the
 contact force exceeds the limit).
+
+Force-paced plunge (``plan.plunge_force`` set): a vertical plunge cuts the whole engaged chord of the drum at once,
+so at a traverse-like speed it loads the drum several times harder than the traverse. Drum-cutter operators sump in
+slowly and feel their way down: the plunge speed is scaled by an override ``s`` in [0.05, 1] that integrates the
+relative force error, ``ds/dt = (1 − F/F*) / plunge_adapt_s`` (F: the felt, 0.25 s low-passed contact force; F*:
+``plunge_force``), so the plunge runs at ``plunge_rate`` while the load is below F* and slows until it holds F*.
 """
 
 from __future__ import annotations
@@ -58,6 +64,7 @@ class ScriptedOperator:
         self._reflex_left = 0.0
         self._slow_left = 0.0
         self._force_lp = 0.0
+        self._plunge_s = 1.0
         self._wobble = 0.0
         self._pitch_wobble = 0.0
         self._v_cmd = np.zeros(2)
@@ -123,8 +130,15 @@ class ScriptedOperator:
                 self.x_cut_start = x
         elif self.phase == "plunge":
             g = self._segment()
+            if p.plunge_force is not None:
+                err = 1.0 - self._force_lp / p.plunge_force
+                self._plunge_s = min(max(self._plunge_s + err * self.dt / p.plunge_adapt_s, 0.05), 1.0)
+                g *= self._plunge_s
             vz = -p.plunge_rate * g
-            vx = _clip(0.5 * (self.x_cut_start - x), 0.5e-3)
+            if p.entry == "ramp":  # sink while feeding: the cut deepens along the traverse
+                vx = -p.feed * g
+            else:
+                vx = _clip(0.5 * (self.x_cut_start - x), 0.5e-3)
             if z <= z_floor + self._wobble * 0.5:
                 self._enter("traverse")
         elif self.phase == "traverse":

@@ -42,7 +42,7 @@ OVERRIDE_KEYS = (
     "feed", "d_z", "d_x", "plunge_rate", "start", "seconds", "static_s", "strength_scale", "pass_cov",
     "n_strips", "lacing", "supply_pressure", "supply_ripple", "beta", "pause_rate", "force_limit",
     "jitter_cov", "block_offset_x", "block_offset_z", "x_start", "process_damping", "flank_damping",
-    "clearance_angle", "slot_gap",
+    "clearance_angle", "slot_gap", "plunge_force", "entry",
 )
 
 
@@ -60,6 +60,13 @@ class EpisodePlan:
         pause_rate: pauses per second of traverse.  pause_s: (lo, hi) pause duration, s.
         jitter_cov: CoV of the joystick speed segments.  segment_s: (lo, hi) segment duration, s.
         force_limit: force reflex threshold, N.  seconds: total duration override (None: follow the plan).
+        plunge_force: force-paced plunge set-point, N (None: plunge at ``plunge_rate`` whatever the load). When
+            set, the operator slows the plunge below ``plunge_rate`` so the felt contact force stays near it (see
+            :class:`fdn_env.operator.ScriptedOperator`); ``plunge_rate`` is then the plunge's top speed.
+        plunge_adapt_s: time constant of that pacing, s (a human's feed correction, 0.5–2 s).
+        entry: how the cut starts from above: "plunge" (sink vertically to ``d_z``, then traverse) or "ramp" (sink
+            at ``plunge_rate`` while already feeding at ``feed``, the "−x and −z" entry of milling practice; the
+            ramp's x travel counts towards ``d_x``).
     """
 
     start: str = "above"
@@ -79,6 +86,9 @@ class EpisodePlan:
     segment_s: tuple[float, float] = (0.3, 3.0)
     force_limit: float = 600.0
     seconds: float | None = None
+    plunge_force: float | None = None
+    plunge_adapt_s: float = 1.0
+    entry: str = "plunge"
 
     def nominal_duration_s(self) -> float:
         """Planned duration without pauses/reflexes, s."""
@@ -86,13 +96,28 @@ class EpisodePlan:
             return float(self.seconds)
         approach = self.approach_gap / 3e-3 + 1.0 if self.start == "above" else 0.0
         plunge = self.d_z / self.plunge_rate if self.start == "above" else 0.0
+        if self.entry == "ramp":  # the sink overlaps the traverse: the cut lasts as long as the longer of the two
+            return self.static_s + approach + max(plunge, self.d_x / self.feed) + self.retract_s + self.hold_end_s
         return self.static_s + approach + plunge + self.d_x / self.feed + self.retract_s + self.hold_end_s
+
+    def __post_init__(self):
+        if self.entry not in ("plunge", "ramp"):
+            raise ValueError(f"EpisodePlan.entry must be 'plunge' or 'ramp', got {self.entry!r}")
+        if self.plunge_force is not None and not self.plunge_force > 0.0:
+            raise ValueError(f"EpisodePlan.plunge_force must be > 0 N or None, got {self.plunge_force!r}")
+        if not self.plunge_adapt_s > 0.0:
+            raise ValueError(f"EpisodePlan.plunge_adapt_s must be > 0 s, got {self.plunge_adapt_s!r}")
 
     def as_dict(self) -> dict:
         """JSON-serialisable plan."""
         d = asdict(self)
         d["pause_s"] = list(self.pause_s)
         d["segment_s"] = list(self.segment_s)
+        # the entry options are written only when used, so a default plan's metadata (and the episode file) is
+        # byte-identical to one written before they existed
+        for key, default in (("plunge_force", None), ("plunge_adapt_s", 1.0), ("entry", "plunge")):
+            if d[key] == default:
+                del d[key]
         return d
 
 
@@ -227,6 +252,8 @@ def sample_session(session: str, rng: np.random.Generator, overrides: dict | Non
         pause_rate=float(ov.get("pause_rate", 0.03 if soft else 0.015)),
         jitter_cov=float(ov.get("jitter_cov", 0.2)),
         force_limit=float(ov.get("force_limit", _u(rng, 550.0, 680.0))),
+        plunge_force=None if ov.get("plunge_force") is None else float(ov["plunge_force"]),
+        entry=str(ov.get("entry", "plunge")),
         seconds=None if seconds is None else float(seconds),
     )
     if seconds is None:  # keep plan-driven episodes within the paper's 150-600 s

@@ -28,6 +28,12 @@ def test_short_episode_statistics_are_in_band():
     lo15 = fig["energy_le_15hz_raw"] / (fig["energy_le_15hz_raw"] + fig["energy_gt_15hz_raw"])
     assert lo15 >= TARGETS["below_15hz_share_min"]
     assert abs(fig["mean_vx_m_s"]) == pytest.approx(1.5e-3, rel=0.5)
+    # the drum stays in the cut while it is fed along it; a recorded episode without phase codes has no figure
+    assert fig["traverse_contact_share"] >= TARGETS["traverse_contact_min"]
+    del ep.extras["phase"]
+    assert np.isnan(episode_figures(ep)["traverse_contact_share"])
+    ep.extras["phase"] = np.zeros(ep.n_samples, dtype=np.int8)  # all "static": no traverse to score
+    assert np.isnan(episode_figures(ep)["traverse_contact_share"])
     # below the tool mount's resonance the processed F/T reading follows the contact wrench (offset removal works,
     # noise is small); above it the sensor sees the mount's spring-damper force, not the contact force
     import scipy.signal
@@ -69,6 +75,7 @@ def test_default_dataset_meets_the_fidelity_targets(default_dataset):
         assert TARGETS["d_z_m"][0] <= p["d_z_m"] <= TARGETS["d_z_m"][1], p
         assert TARGETS["d_x_m"][0] <= p["d_x_m"] <= TARGETS["d_x_m"][1], p
         assert TARGETS["abs_mean_vx_m_s"][0] <= abs(p["mean_vx_m_s"]) <= TARGETS["abs_mean_vx_m_s"][1], p
+        assert p["traverse_contact_share"] >= TARGETS["traverse_contact_min"], p
     assert np.mean([p["max_force_n"] for p in stiff]) > np.mean([p["max_force_n"] for p in soft])
     assert np.mean([p["max_moment_nm"] for p in stiff]) > np.mean([p["max_moment_nm"] for p in soft])
     r2 = leave_one_out_r2(episodes)

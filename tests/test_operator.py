@@ -98,3 +98,60 @@ def test_short_episode_contact_starts_within_seconds_after_the_static_phase():
         first = ep.t[np.argmax(contact)]
         assert contact.any() and first - t2 < 3.0
         assert ep.metadata["phases"][0][0] == "static"
+
+
+def _plunge_on_a_cutting_plant(plunge_force, surface_z=0.12, radius=0.075, k_cut=None):
+    """Run the approach and plunge against a synthetic block whose force is proportional to the sink rate.
+
+    The plant's force is ``k_cut · |v_z|`` once the drum is below the surface (a plunge's chip per pick grows with
+    the sink rate), with ``k_cut`` chosen so the plan's full plunge rate gives 3 × ``plunge_force`` (or 300 N).
+    Returns the plan and the (t, force, v_z) samples of the plunge phase.
+    """
+    ov = {"pause_rate": 0.0, "jitter_cov": 0.0, "plunge_force": plunge_force}
+    sp = sample_session("stiff", np.random.default_rng(5), ov)
+    op = ScriptedOperator(sp, np.random.default_rng(0), surface_z=surface_z, drum_radius=radius)
+    k_cut = 3.0 * (plunge_force or 100.0) / sp.plan.plunge_rate if k_cut is None else k_cut
+    x, z = sp.plan.x_start, surface_z + radius + sp.plan.approach_gap
+    t, force, rows = 0.0, 0.0, []
+    while op.phase not in ("traverse", "done") and t < 600.0:
+        v, _ = op.command(_obs(t, x, z, force=force))
+        x, z, t = x + v[0] * 0.01, z + v[1] * 0.01, t + 0.01
+        force = k_cut * max(-v[1], 0.0) if z < surface_z + radius else 0.0
+        if op.phase == "plunge":
+            rows.append((t, force, v[1]))
+    return sp.plan, np.array(rows)
+
+
+def test_force_paced_plunge_holds_its_set_point_and_a_free_plunge_does_not():
+    plan, paced = _plunge_on_a_cutting_plant(100.0)
+    assert plan.plunge_force == 100.0
+    cutting = paced[paced[:, 0] > paced[0, 0] + 10.0]  # after the pacing has settled (1 s time constant)
+    assert np.median(cutting[:, 1]) == pytest.approx(100.0, rel=0.1)
+    assert np.median(-cutting[:, 2]) == pytest.approx(plan.plunge_rate / 3.0, rel=0.15)
+    free_plan, free = _plunge_on_a_cutting_plant(None, k_cut=3.0 * 100.0 / plan.plunge_rate)
+    assert free_plan.plunge_force is None  # the default: no pacing, the plan as before
+    assert np.median(free[free[:, 1] > 0, 1]) == pytest.approx(300.0, rel=0.1)
+    # reaching the same depth at a third of the speed takes about three times as long
+    assert paced[-1, 0] - paced[0, 0] > 2.0 * (free[-1, 0] - free[0, 0])
+
+
+def test_ramp_entry_sinks_while_feeding_and_keeps_the_planned_length():
+    ov = {"pause_rate": 0.0, "jitter_cov": 0.0, "entry": "ramp", "d_x": 0.15, "d_z": 0.012, "plunge_rate": 0.2e-3}
+    sp = sample_session("soft", np.random.default_rng(6), ov)
+    op = ScriptedOperator(sp, np.random.default_rng(0), surface_z=0.12, drum_radius=0.075)
+    x, z, t = sp.plan.x_start, 0.12 + 0.075 + sp.plan.approach_gap, 0.0
+    at_depth_x = None
+    while op.phase != "retract" and t < 1000.0:
+        v, _ = op.command(_obs(t, x, z))
+        x, z, t = x + v[0] * 0.01, z + v[1] * 0.01, t + 0.01
+        if op.phase == "traverse" and at_depth_x is None:
+            at_depth_x = x
+    # the sink took d_z / plunge_rate at the feed, so the ramp covered that much of the traverse
+    ramp = op.x_cut_start - at_depth_x
+    assert ramp == pytest.approx(sp.plan.feed * sp.plan.d_z / sp.plan.plunge_rate, rel=0.1)
+    assert op.x_cut_start - x == pytest.approx(0.15, abs=2e-3)  # the ramp counts towards d_x
+    assert t == pytest.approx(sp.plan.nominal_duration_s() - sp.plan.retract_s - sp.plan.hold_end_s, rel=0.1)
+    with pytest.raises(ValueError, match="entry"):
+        sample_session("soft", np.random.default_rng(6), {"entry": "dive"})
+    with pytest.raises(ValueError, match="plunge_force"):
+        sample_session("soft", np.random.default_rng(6), {"plunge_force": -5.0})

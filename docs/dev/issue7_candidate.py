@@ -14,7 +14,8 @@ Prints, for the default 12-episode dataset of ``--seed`` (``fdn simulate --seed 
 processed sensor wrench pooled and per channel (fx fy fz mx my mz), of the noise-free true wrench, the raw energy
 ≤ 15 Hz, the per-episode max |f| / |m| and d_x / d_z ranges, the leave-one-out R² of [Δp, q] → 1 Hz wrench, and the
 drum speed the operator's own episodes reach (max, and the largest episode's 99th percentile, of
-|Δ tool_position| / 10 ms). With
+|Δ tool_position| / 10 ms), and the share of the traverse phase the drum spends in contact (a rattling drum that
+bounces out of the cut lifts the HF share for the wrong reason; main keeps it at ~100 %). With
 ``--convergence`` also the step-size figures of ``benchmarks/bench_step_convergence.py`` (its `figures`, 60 s
 slot episodes, seeds 1–2, h = 1 and 0.25 ms). About 1.5 min on 2 processes (+ 0.5 min for the convergence check).
 """
@@ -38,6 +39,7 @@ import fdn_env.sim as sim  # noqa: E402
 from fdn_env.dataset_stats import _znorm, processed_wrench  # noqa: E402
 from fdn_env.fidelity import episode_figures, leave_one_out_r2  # noqa: E402
 from fdn_env.generate import default_specs  # noqa: E402
+from fdn_env.operator import PHASES  # noqa: E402
 
 _SECTIONS = ("material", "tool", "plan")
 
@@ -80,7 +82,9 @@ def _episode(spec):
     power = np.abs(np.fft.rfft(_znorm(w), axis=0)) ** 2
     freq = np.fft.rfftfreq(len(w), 1.0 / ep.sampling_rate_hz)
     speed = np.linalg.norm(np.diff(ep.extras["tool_position"], axis=0), axis=1) * ep.sampling_rate_hz
-    return ep, episode_figures(ep), power[freq <= 1.0].sum(0), power[freq > 1.0].sum(0), speed
+    traverse = ep.extras["phase"] == PHASES.index("traverse")
+    in_cut = float(np.mean(ep.extras["contact"][traverse] > 0)) if traverse.any() else float("nan")
+    return ep, episode_figures(ep), power[freq <= 1.0].sum(0), power[freq > 1.0].sum(0), speed, in_cut
 
 
 def main() -> None:
@@ -115,14 +119,15 @@ def main() -> None:
     print(f"  max|f| {span('max_force_n')} N, max|m| {span('max_moment_nm')} Nm, d_x {span('d_x_m', 1e3)} mm, "
           f"d_z {span('d_z_m', 1e3, 1)} mm; LOO R² median {np.median(list(r2.values())):.2f}, min "
           f"{min(r2.values()):.2f} ({min(r2, key=r2.get)}); drum speed max {speeds.max():.2f} m/s, "
-          f"largest episode p99 {max(np.percentile(r[4], 99) for r in res):.2f} m/s")
+          f"largest episode p99 {max(np.percentile(r[4], 99) for r in res):.2f} m/s; drum in the cut "
+          f"{min(r[5] for r in res):.0%} of the traverse at least")
     if args.episodes:
         for r, f in zip(res, figs, strict=True):
             plan = r[0].metadata.get("plan", {})
             print(f"  {f['name']:8s} {f['session']:5s} {f['duration_s']:6.1f} s, max|f| {f['max_force_n']:5.0f} N, "
                   f"max|m| {f['max_moment_nm']:5.1f} Nm, d_x {1e3 * f['d_x_m']:5.1f} mm (plan "
                   f"{1e3 * plan.get('d_x', float('nan')):5.1f}), d_z {1e3 * f['d_z_m']:4.1f} mm, LOO R² "
-                  f"{r2[f['name']]:.2f}, drum speed max {r[4].max():.2f} m/s")
+                  f"{r2[f['name']]:.2f}, drum speed max {r[4].max():.2f} m/s, in the cut {r[5]:.0%} of the traverse")
     if args.convergence:  # the benchmark's own figures, on the wrapped simulator (imported after install)
         spec = importlib.util.spec_from_file_location(
             "bench_step_convergence", Path(__file__).parents[2] / "benchmarks" / "bench_step_convergence.py")
