@@ -39,7 +39,6 @@ import fdn_env.sim as sim  # noqa: E402
 from fdn_env.dataset_stats import _znorm, processed_wrench  # noqa: E402
 from fdn_env.fidelity import episode_figures, leave_one_out_r2  # noqa: E402
 from fdn_env.generate import default_specs  # noqa: E402
-from fdn_env.operator import PHASES  # noqa: E402
 
 _SECTIONS = ("material", "tool", "plan")
 
@@ -82,9 +81,7 @@ def _episode(spec):
     power = np.abs(np.fft.rfft(_znorm(w), axis=0)) ** 2
     freq = np.fft.rfftfreq(len(w), 1.0 / ep.sampling_rate_hz)
     speed = np.linalg.norm(np.diff(ep.extras["tool_position"], axis=0), axis=1) * ep.sampling_rate_hz
-    traverse = ep.extras["phase"] == PHASES.index("traverse")
-    in_cut = float(np.mean(ep.extras["contact"][traverse] > 0)) if traverse.any() else float("nan")
-    return ep, episode_figures(ep), power[freq <= 1.0].sum(0), power[freq > 1.0].sum(0), speed, in_cut
+    return ep, episode_figures(ep), power[freq <= 1.0].sum(0), power[freq > 1.0].sum(0), speed
 
 
 def main() -> None:
@@ -120,14 +117,15 @@ def main() -> None:
           f"d_z {span('d_z_m', 1e3, 1)} mm; LOO R² median {np.median(list(r2.values())):.2f}, min "
           f"{min(r2.values()):.2f} ({min(r2, key=r2.get)}); drum speed max {speeds.max():.2f} m/s, "
           f"largest episode p99 {max(np.percentile(r[4], 99) for r in res):.2f} m/s; drum in the cut "
-          f"{min(r[5] for r in res):.0%} of the traverse at least")
+          f"{min(f['traverse_contact_share'] for f in figs):.0%} of the traverse at least")
     if args.episodes:
         for r, f in zip(res, figs, strict=True):
             plan = r[0].metadata.get("plan", {})
             print(f"  {f['name']:8s} {f['session']:5s} {f['duration_s']:6.1f} s, max|f| {f['max_force_n']:5.0f} N, "
                   f"max|m| {f['max_moment_nm']:5.1f} Nm, d_x {1e3 * f['d_x_m']:5.1f} mm (plan "
                   f"{1e3 * plan.get('d_x', float('nan')):5.1f}), d_z {1e3 * f['d_z_m']:4.1f} mm, LOO R² "
-                  f"{r2[f['name']]:.2f}, drum speed max {r[4].max():.2f} m/s, in the cut {r[5]:.0%} of the traverse")
+                  f"{r2[f['name']]:.2f}, drum speed max {r[4].max():.2f} m/s, in the cut "
+                  f"{f['traverse_contact_share']:.0%} of the traverse")
     if args.convergence:  # the benchmark's own figures, on the wrapped simulator (imported after install)
         spec = importlib.util.spec_from_file_location(
             "bench_step_convergence", Path(__file__).parents[2] / "benchmarks" / "bench_step_convergence.py")
