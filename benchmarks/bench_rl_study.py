@@ -169,6 +169,30 @@ def gap_closure_spread(proprio: list[float], sensor: list[float], fdn: list[floa
     return float(med), float(lo), float(hi)
 
 
+def gap_closure_ci(proprio: list[float], sensor: list[float], other: list[float], level: float = 0.9,
+                   n_resamples: int = 9999, seed: int = 0) -> tuple[float, float]:
+    """Percentile-bootstrap confidence interval of the seed-mean gap closure c = (ō − p̄) / (s̄ − p̄): the training
+    seeds of each mode are resampled independently (:func:`scipy.stats.bootstrap`, ``paired=False``), so the interval
+    says what the study's seeds allow about the closure a study with many seeds would measure. Returns ``(low,
+    high)`` at ``level``; NaN with fewer than 2 seeds in a mode or a seed-mean gap ≤ 0. On few seeds it is too
+    narrow, as every bootstrap is (the seeds' spread underestimates the runs'): in simulated studies with normal
+    returns a 90 % interval covers the true closure in ~82 % of them at 5 seeds per mode, ~85 % at 8."""
+    from scipy.stats import bootstrap
+
+    if min(len(proprio), len(sensor), len(other)) < 2 or np.mean(sensor) <= np.mean(proprio):
+        return float("nan"), float("nan")
+
+    def closure(p: np.ndarray, s: np.ndarray, o: np.ndarray, axis: int = -1) -> np.ndarray:
+        mp = np.mean(p, axis=axis)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return (np.mean(o, axis=axis) - mp) / (np.mean(s, axis=axis) - mp)
+
+    res = bootstrap((np.asarray(proprio, float), np.asarray(sensor, float), np.asarray(other, float)), closure,
+                    paired=False, vectorized=True, confidence_level=level, n_resamples=n_resamples,
+                    method="percentile", rng=np.random.default_rng(seed))
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
 def seeds_to_resolve(proprio: list[float], sensor: list[float], other: list[float], half_width: float = 0.1) -> float:
     """Training seeds per mode for which the seed-mean gap closure c = (o − p) / (s − p) has a standard error of
     ``half_width`` (0.1 = ±10 points), by the delta method on the observed per-seed returns:
@@ -245,8 +269,10 @@ def report(args: argparse.Namespace) -> None:
                      / float(by[name["sensor"]]["rms_force_error_N_mean"]))
             med, lo, hi = gap_closure_spread(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             need = seeds_to_resolve(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
+            ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             target = " (target ≥ 70 %)" if mode == "fdn" else ""
-            lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}; over every choice of one training seed per "
+            lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}, 90 % bootstrap interval over the training "
+                      f"seeds {100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; over every choice of one training seed per "
                       f"mode: median {100 * med:.0f} %, 10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %; "
                       f"seeds per mode for ±10 points (one standard error): {need:.0f}",
                       f"- RMS force error {mode} / sensor: {ratio:.2f}" + (" (target ≤ 1.3)" if mode == "fdn" else "")]

@@ -257,6 +257,29 @@ def test_rl_study_gap_closure_spread_covers_every_seed_combination() -> None:
     assert np.isnan(mod.gap_closure_spread([-300.0], [-400.0], [-350.0])[0])
 
 
+def test_rl_study_gap_closure_interval_covers_the_true_closure() -> None:
+    """The 90 % bootstrap interval of the seed-mean closure is a confidence interval: over repeated simulated
+    studies (8 seeds per mode, true closure 1/3) it contains the true closure in about 90 % of them (percentile
+    bootstrap on few seeds undercovers a little), and it narrows as the seeds grow; too few seeds or no gap give NaN."""
+    mod = _rl_study_module()
+    rng = np.random.default_rng(1)
+    means, sigma, truth = {"p": -450.0, "s": -300.0, "o": -400.0}, 40.0, 1.0 / 3.0
+    hits, widths = [], {}
+    for n in (8, 32):
+        w = []
+        for _ in range(120 if n == 8 else 20):
+            d = {k: list(rng.normal(m, sigma, n)) for k, m in means.items()}
+            lo, hi = mod.gap_closure_ci(d["p"], d["s"], d["o"], n_resamples=1000, seed=int(rng.integers(1 << 30)))
+            w.append(hi - lo)
+            if n == 8:
+                hits.append(lo <= truth <= hi)
+        widths[n] = float(np.median(w))
+    assert 0.78 <= np.mean(hits) <= 0.97
+    assert widths[32] < 0.65 * widths[8]  # ~1/2 for 4x the seeds
+    assert np.isnan(mod.gap_closure_ci([-450.0], [-300.0, -310.0], [-400.0, -390.0])[0])
+    assert np.isnan(mod.gap_closure_ci([-300.0, -290.0], [-450.0, -440.0], [-400.0, -390.0])[1])
+
+
 def test_rl_study_seeds_to_resolve_gives_the_stated_standard_error() -> None:
     """The seeds-per-mode estimate is what a repeated study needs: Monte Carlo studies with that many seeds per
     mode (returns drawn with the spread the estimate saw) give a seed-mean gap closure whose standard deviation is the
