@@ -3,7 +3,7 @@ observations, several training seeds, a seeded evaluation of each, one table and
 
     python benchmarks/bench_rl_study.py --out runs/rl_study [--steps 300000] [--seeds 0 1 2]
         [--obs proprio sensor fdn delayed] [--episodes 10] [--n-envs 4] [--checkpoint default] [--dry-run]
-        [--reevaluate]
+        [--reevaluate] [--deploy sensor:fdn]
 
 Each (obs, seed) run trains with ``policies.sb3.train_policy`` (the shipped ``configs/policy/ppo.yaml``) into
 ``OUT/<obs>/seed<K>/`` and is evaluated on ``--episodes`` seeded episodes (seeds 1000000.., the same for every
@@ -18,6 +18,11 @@ estimated time left) goes to ``OUT/study.log`` and the terminal. At the end (and
   proprio→sensor return gap that fdn closes (target ≥ 70 %) and fdn's RMS force error over sensor's (≤ 1.3);
 * ``OUT/learning_curves.png`` — evaluation and training return against env steps, one curve per mode (mean over
   seeds, band = min..max).
+
+``--deploy TRAIN:RUN`` (e.g. ``sensor:fdn``) also evaluates every finished TRAIN run on the RUN wrench source
+(deploy-time substitution, ``policies.sb3.evaluate_run(source=...)``: trained on the privileged sensor in
+simulation, run on the FDN estimate; ``eval_on_<RUN>.csv`` in the run directory, resumable) and adds its row and gap
+closure to the table.
 
 Budget (documented default): 300,000 PPO env steps per run (~285 episodes of 10.5 s), 3 seeds, 4 modes, 10
 evaluation episodes per run.
@@ -66,7 +71,20 @@ def _read_rows(path: Path) -> list[dict[str, float]]:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
 
 
+#: study modes that are an obs mode trained with a privileged teacher (``train_policy(teacher=...)``)
+TEACHER_MODES = {"fdn_teacher": ("fdn", "sensor")}
+
+
+def _label(mode: str) -> str:
+    """The table's name of a study mode."""
+    if mode in TEACHER_MODES:
+        obs, teacher = TEACHER_MODES[mode]
+        return f"PPO --obs {obs} --teacher {teacher}"
+    return f"PPO --obs {mode}"
+
+
 def _source_kwargs(obs: str, checkpoint: str) -> dict[str, str]:
+    obs = TEACHER_MODES.get(obs, (obs,))[0]
     return {"forecaster": checkpoint} if obs in ("fdn", "fused") and checkpoint != "default" else {}
 
 
@@ -77,12 +95,48 @@ def _env_kwargs(args: argparse.Namespace) -> dict:
     return with_actuation_signal({}, getattr(args, "actuation_signal", "differential"))
 
 
+def _deploy_pairs(args: argparse.Namespace) -> list[tuple[str, str]]:
+    """``--deploy TRAIN:RUN`` pairs, checked: TRAIN a wrench mode of ``--obs``, RUN another wrench source."""
+    pairs = []
+    for item in getattr(args, "deploy", None) or []:
+        train, sep, run = item.partition(":")
+        modes = ("sensor", "delayed", "fdn", "fused", "observer")
+        if not sep or train not in modes or run not in modes or train == run:
+            raise SystemExit(f"--deploy {item!r}: expected TRAIN:RUN with two different wrench modes of {modes}, "
+                             "e.g. sensor:fdn")
+        if train not in args.obs:
+            raise SystemExit(f"--deploy {item!r}: {train!r} is not among --obs {args.obs}")
+        pairs.append((train, run))
+    return pairs
+
+
+def _deploy_rows(run_dir: Path, run: str) -> Path:
+    return run_dir / f"eval_on_{run}.csv"
+
+
+def _deploy_pending(args: argparse.Namespace, runs: list[tuple[str, int]], pending: list[tuple[str, int]]) -> None:
+    """Evaluate the finished TRAIN runs of every ``--deploy`` pair on the RUN source (skipped when done)."""
+    from policies.sb3 import evaluate_run
+
+    for train, run in _deploy_pairs(args):
+        for obs, seed in runs:
+            run_dir = Path(args.out) / obs / f"seed{seed}"
+            path = _deploy_rows(run_dir, run)
+            if obs != train or (obs, seed) in pending or (path.is_file()
+                                                           and len(_read_rows(path)) >= args.episodes):
+                continue
+            log.info("deploy %s seed %d on the %s source, %d episodes", train, seed, run, args.episodes)
+            if not args.dry_run:
+                evaluate_run(run_dir, episodes=args.episodes, seed=EVAL_SEED, source=run,
+                             source_kwargs=_source_kwargs(run, args.checkpoint))
+
+
 def run_study(args: argparse.Namespace) -> None:
     """Train and evaluate every pending (obs, seed) run of ``args`` in turn."""
     from policies.sb3 import evaluate_run, train_policy
 
     out = Path(args.out)
-    if {"fdn", "fused"} & set(args.obs):  # fail before hours of training, not in the middle
+    if {"fdn", "fused", *TEACHER_MODES} & set(args.obs):  # fail before hours of training, not in the middle
         from estimator.weights import resolve_checkpoint
 
         try:
@@ -99,10 +153,13 @@ def run_study(args: argparse.Namespace) -> None:
     for obs, seed in runs:  # one study, one pressure signal: refuse to resume runs made with another
         path = out / obs / f"seed{seed}" / "run.json"
         if path.is_file():
-            kw = json.loads(path.read_text(encoding="utf-8")).get("env_kwargs")
-            if env_actuation_signal(kw) != args.actuation_signal:
+            recorded = json.loads(path.read_text(encoding="utf-8"))
+            if env_actuation_signal(recorded.get("env_kwargs")) != args.actuation_signal:
                 raise SystemExit(f"{path}: that run used another actuation signal than --actuation-signal "
                                  f"{args.actuation_signal}; use another --out")
+            if obs in TEACHER_MODES and recorded.get("teacher_until") != args.teacher_until:
+                raise SystemExit(f"{path}: that run's teacher handed over at {recorded.get('teacher_until')} of the "
+                                 f"steps, not --teacher-until {args.teacher_until}; use another --out")
     pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]
     if args.reevaluate:  # finished runs evaluated on fewer episodes than asked: evaluate again, train nothing
         for obs, seed in runs:
@@ -112,6 +169,7 @@ def run_study(args: argparse.Namespace) -> None:
             log.info("re-evaluate %s seed %d on %d episodes", obs, seed, args.episodes)
             if not args.dry_run:
                 evaluate_run(run_dir, episodes=args.episodes, seed=EVAL_SEED)
+    _deploy_pending(args, runs, pending)
     log.info("study: %d runs (%s x seeds %s), %d pending, %d steps each, %d eval episodes",
              len(runs), "/".join(args.obs), args.seeds, len(pending), args.steps, args.episodes)
     done_s: list[float] = []
@@ -121,10 +179,12 @@ def run_study(args: argparse.Namespace) -> None:
         if args.dry_run:
             continue
         t0 = time.perf_counter()
-        config = train_policy("ppo", obs, args.steps, seed, run_dir, env_id=ENV_ID, env_kwargs=_env_kwargs(args),
+        obs_mode, teacher = TEACHER_MODES.get(obs, (obs, None))
+        config = train_policy("ppo", obs_mode, args.steps, seed, run_dir, env_id=ENV_ID, env_kwargs=_env_kwargs(args),
                               n_envs=args.n_envs,
                               eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, progress_bar=False,
-                              source_kwargs=_source_kwargs(obs, args.checkpoint))
+                              source_kwargs=_source_kwargs(obs, args.checkpoint), teacher=teacher,
+                              teacher_until=args.teacher_until)
         rows = evaluate_run(run_dir, episodes=args.episodes, seed=EVAL_SEED)
         done_s.append(time.perf_counter() - t0)
         stats = summarise(rows)
@@ -132,6 +192,8 @@ def run_study(args: argparse.Namespace) -> None:
         log.info("[%d/%d] done %s seed %d in %.0f s (%.0f env steps/s): return %.1f, RMS force error %.1f N; "
                  "about %.0f min left", k + 1, len(pending), obs, seed, done_s[-1], config.steps_per_s,
                  stats["return_mean"], stats["rms_force_error_N_mean"], left / 60.0)
+    if pending and not args.dry_run:
+        _deploy_pending(args, runs, [])
 
 
 def _baseline_rows(episodes: int) -> dict[str, list[dict[str, float]]]:
@@ -210,7 +272,7 @@ def seeds_to_resolve(proprio: list[float], sensor: list[float], other: list[floa
 
 
 #: sensorless observation modes whose gap closure the report gives (the issue's target is on ``fdn``)
-SENSORLESS = ("fdn", "fused", "observer", "delayed")
+SENSORLESS = ("fdn", "fdn_teacher", "fused", "observer", "delayed")
 
 
 def report(args: argparse.Namespace) -> None:
@@ -226,12 +288,21 @@ def report(args: argparse.Namespace) -> None:
             if _run_done(run_dir):
                 per_mode.setdefault(obs, []).append(summarise(_read_rows(run_dir / "eval.csv"), METRIC_COLUMNS))
                 dirs.setdefault(obs, []).append(run_dir)
+    deployed = {}  # "TRAIN:RUN" -> one summary per seed with a deploy table
+    for train, run in _deploy_pairs(args):
+        for seed in args.seeds:
+            path = _deploy_rows(out / train / f"seed{seed}", run)
+            if path.is_file():
+                deployed.setdefault(f"{train}:{run}", []).append(summarise(_read_rows(path)[:args.episodes],
+                                                                           METRIC_COLUMNS))
     if not per_mode:
         log.info("report: no finished run under %s", out)
         return
     table = []
-    for obs, summaries in per_mode.items():
-        row: dict[str, float | str] = {"policy": f"PPO --obs {obs}", "seeds": len(summaries)}
+    for obs, summaries in list(per_mode.items()) + list(deployed.items()):
+        train, _, run = obs.partition(":")
+        name = f"PPO --obs {train}, run on {run}" if run else _label(obs)
+        row: dict[str, float | str] = {"policy": name, "seeds": len(summaries)}
         for col in REPORT_COLUMNS:
             values = np.array([s[f"{col}_mean"] for s in summaries])
             row[f"{col}_mean"], row[f"{col}_std"] = float(np.nanmean(values)), float(np.nanstd(values))
@@ -257,7 +328,7 @@ def report(args: argparse.Namespace) -> None:
         lines.append(f"| {r['policy']} | {r['seeds'] or '–'} | " + " | ".join(cells) + " |")
     lines += ["", "return: higher is better; force errors (true normal force − set-point, in contact) and time over "
               "the force limit: lower is better; removed volume: material removed (cm³)."]
-    name = {m: f"PPO --obs {m}" for m in ("proprio", "sensor") + SENSORLESS}
+    name = {m: _label(m) for m in ("proprio", "sensor") + SENSORLESS}
     if name["proprio"] in by and name["sensor"] in by:
         rp, rs = (float(by[name[m]]["return_mean"]) for m in ("proprio", "sensor"))
         gap = rs - rp
@@ -270,12 +341,26 @@ def report(args: argparse.Namespace) -> None:
             med, lo, hi = gap_closure_spread(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             need = seeds_to_resolve(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
-            target = " (target ≥ 70 %)" if mode == "fdn" else ""
+            target = {"fdn": " (target ≥ 70 %)",
+                      "fdn_teacher": " (target ≥ 70 %; the sensor serves a share of the training episodes that falls "
+                                     f"from 1 to 0 at {args.teacher_until:g} of the steps)"}.get(mode, "")
             lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}, 90 % bootstrap interval over the training "
                       f"seeds {100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; over every choice of one training seed per "
                       f"mode: median {100 * med:.0f} %, 10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %; "
                       f"seeds per mode for ±10 points (one standard error): {need:.0f}",
-                      f"- RMS force error {mode} / sensor: {ratio:.2f}" + (" (target ≤ 1.3)" if mode == "fdn" else "")]
+                      f"- RMS force error {mode} / sensor: {ratio:.2f}"
+                      + (" (target ≤ 1.3)" if mode in ("fdn", "fdn_teacher") else "")]
+        for key, summaries in deployed.items():
+            train, _, run = key.partition(":")
+            rd = float(np.mean([x["return_mean"] for x in summaries]))
+            closed = (rd - rp) / gap if gap != 0 else float("nan")
+            returns = [x["return_mean"] for x in summaries]
+            ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], returns)
+            ratio = (float(np.mean([x["rms_force_error_N_mean"] for x in summaries]))
+                     / float(by[name["sensor"]]["rms_force_error_N_mean"]))
+            lines += [f"- closed by PPO trained on {train} and run on {run} (deploy-time substitution, the same "
+                      f"{len(summaries)} policies as the {train} row): {100 * closed:.0f} %, 90 % bootstrap interval "
+                      f"{100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; RMS force error / sensor: {ratio:.2f}"]
         if gap <= 0:
             lines.append("- proprio matches or beats sensor: on this task, force sensing does not pay (change the "
                          "task, not the numbers)")
@@ -291,8 +376,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300_000, help="PPO env steps per run [300000]")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds [0 1 2]")
     parser.add_argument("--obs", nargs="+", default=["proprio", "sensor", "fdn", "delayed"],
-                        choices=["proprio", "sensor", "fdn", "delayed", "fused", "observer"],
-                        help="observation modes [proprio sensor fdn delayed]")
+                        choices=["proprio", "sensor", "fdn", "delayed", "fused", "observer", *TEACHER_MODES],
+                        help="observation modes [proprio sensor fdn delayed]; fdn_teacher: --obs fdn trained with "
+                             "the sensor as a privileged teacher (policies.teacher_curriculum)")
+    parser.add_argument("--teacher-until", type=float, default=0.5,
+                        help="fdn_teacher: fraction of the steps at which the teacher's share reaches 0 [0.5]")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per run [10]")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs per run [the YAML's n_envs]")
     parser.add_argument("--eval-freq", type=int, default=25_000,
@@ -302,6 +390,9 @@ def main() -> None:
     parser.add_argument("--actuation-signal", default="differential", choices=["differential", "load"],
                         help="the env's J2-J4 pressure signal for every run (the --obs fdn checkpoint must be trained "
                              "on it) [differential]")
+    parser.add_argument("--deploy", nargs="*", default=[], metavar="TRAIN:RUN",
+                        help="also run the finished TRAIN runs on the RUN wrench source (e.g. sensor:fdn: trained on "
+                             "the privileged sensor, run on the FDN estimate) and report them")
     parser.add_argument("--report-only", action="store_true", help="only rebuild the table and the figure")
     parser.add_argument("--no-baselines", action="store_true", help="leave the scripted baselines out of the table")
     parser.add_argument("--dry-run", action="store_true", help="list the pending runs, train nothing")

@@ -16,6 +16,7 @@ file                       content
 ``tb/``                    TensorBoard logs (when ``tensorboard`` is installed)
 ``learning_curve.png``     training (rolling mean) and evaluation return against env steps
 ``eval.md`` / ``eval.csv`` the seeded evaluation table of ``fdn eval-policy`` (:mod:`policies.force_eval`)
+``eval_on_<source>.*``     the same table with another wrench source in place of the run's own (``--source``)
 =========================  ======================================================================================
 
 Observation modes (``obs``):
@@ -24,6 +25,11 @@ Observation modes (``obs``):
 * ``"sensor"``, ``"delayed"``, ``"fdn"`` — the env plus a wrench estimate from the wrench source of that name
   (``estimator.sources.make_source``), added by ``fdn_env.wrappers.VecWrenchObservation`` with one batched source
   call per vectorised step (see :func:`wrap_wrench`). The source's offset window is the env's static phase.
+
+Deploy-time substitution (``fdn eval-policy DIR --source fdn``): a policy trained on one wrench source runs on
+another with the same observation layout — e.g. trained in simulation on the privileged sensor, run without it on
+the FDN estimate. A policy trained on a deterministic source (``sensor``, ``delayed``: ``wrench_std`` always 0) is
+given ``wrench_std`` = 0 from the substitute too: it has never seen a std, and its normaliser would blow any up.
 
 Hyperparameters are RL-Zoo-style YAML files keyed by env id (``configs/policy/ppo.yaml``, ``sac.yaml``; the same
 files work with ``python -m rl_zoo3.train --conf-file``): ``n_envs``, ``n_timesteps``, ``policy``, ``normalize``
@@ -51,9 +57,11 @@ from configs import load_yaml  # noqa: E402
 
 __all__ = [
     "ALGOS",
+    "DETERMINISTIC_SOURCES",
     "DEFAULT_ENV_ID",
     "OBS_MODES",
     "RunConfig",
+    "eval_table_name",
     "evaluate_run",
     "load_hyperparams",
     "load_run",
@@ -160,7 +168,8 @@ def _env_static_seconds(env_id: str, env_kwargs: dict[str, Any]) -> float:
 
 
 def wrap_wrench(venv: Any, obs: str, env_id: str, env_kwargs: dict[str, Any],
-                source_kwargs: dict[str, Any] | None = None, horizons_s: tuple[float, ...] = (0.1,)) -> Any:
+                source_kwargs: dict[str, Any] | None = None, horizons_s: tuple[float, ...] = (0.1,),
+                source: str | None = None) -> Any:
     """Add the wrench estimate of source ``obs`` ("sensor" | "delayed" | "fdn" | "fused" | "observer") to every
     observation of ``venv``.
 
@@ -170,6 +179,7 @@ def wrap_wrench(venv: Any, obs: str, env_id: str, env_kwargs: dict[str, Any],
     default); the source's offset window ``static_s`` defaults to the env's static phase (``static_seconds``), so
     it never averages a contact force. The model-observer sources ("fused", "observer") get the settings of the
     env's pressure signal (:func:`policies.pressure_signal.source_defaults`) unless ``source_kwargs`` says otherwise.
+    ``source`` builds another registered source than ``obs`` names (the training curriculum: "curriculum").
     """
     if obs not in OBS_MODES or obs == "proprio":
         raise ValueError(f"wrap_wrench: obs must be one of {OBS_MODES[1:]}, got {obs!r}")
@@ -182,7 +192,7 @@ def wrap_wrench(venv: Any, obs: str, env_id: str, env_kwargs: dict[str, Any],
 
     kw = {"static_s": _env_static_seconds(env_id, env_kwargs),
           **source_defaults(obs, env_actuation_signal(env_kwargs)), **dict(source_kwargs or {})}
-    return VecWrenchObservation(venv, obs, horizons_s=horizons_s, source_kwargs=kw)
+    return VecWrenchObservation(venv, source or obs, horizons_s=horizons_s, source_kwargs=kw)
 
 
 def _make_env(env_id: str, env_kwargs: dict[str, Any]) -> Any:
@@ -203,9 +213,11 @@ def make_vec_env(
     vec_env: str = "subproc",
     monitor_dir: str | Path | None = None,
     source_kwargs: dict[str, Any] | None = None,
+    source: str | None = None,
 ) -> Any:
     """``n_envs`` Monitor-wrapped copies of ``env_id`` (seeds ``seed + i``) in a SubprocVecEnv (``vec_env="subproc"``,
-    with more than one env) or a DummyVecEnv, with the wrench observation of ``obs`` added (:func:`wrap_wrench`)."""
+    with more than one env) or a DummyVecEnv, with the wrench observation of ``obs`` added (:func:`wrap_wrench`;
+    ``source`` overrides the source it is built from)."""
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -218,7 +230,7 @@ def make_vec_env(
     venv = sb3_make_vec_env(functools.partial(_make_env, env_id, env_kwargs), n_envs=n_envs, seed=seed,
                             vec_env_cls=cls, monitor_dir=None if monitor_dir is None else str(monitor_dir))
     if obs != "proprio":
-        venv = wrap_wrench(venv, obs, env_id, env_kwargs, source_kwargs)
+        venv = wrap_wrench(venv, obs, env_id, env_kwargs, source_kwargs, source=source)
     return venv
 
 
@@ -241,6 +253,8 @@ class RunConfig:
     wall_s: float = 0.0
     steps_per_s: float = 0.0
     finished: bool = False
+    teacher: str | None = None
+    teacher_until: float = 0.0
 
 
 def load_run(run_dir: str | Path) -> RunConfig:
@@ -284,6 +298,8 @@ def train_policy(
     progress_bar: bool = True,
     source_kwargs: dict[str, Any] | None = None,
     verbose: int = 0,
+    teacher: str | None = None,
+    teacher_until: float = 0.5,
 ) -> RunConfig:
     """Train ``algo`` on ``env_id`` with observation mode ``obs`` for ``steps`` env steps; write the run to ``out``.
 
@@ -297,6 +313,10 @@ def train_policy(
         eval_freq: env steps between ``EvalCallback`` evaluations (``n_eval_episodes`` each, on a separate env).
         progress_bar: show SB3's progress bar (needs ``tqdm`` and ``rich``).
         source_kwargs: keyword arguments of the wrench source (``estimator.sources.make_source``).
+        teacher: a privileged source (e.g. "sensor") that the training envs serve instead of ``obs``'s in a share of
+            the episodes falling from 1 at the start to 0 at ``teacher_until`` of ``steps``
+            (:mod:`policies.teacher_curriculum`); the evaluation envs, the saved policy and ``fdn eval-policy`` use
+            ``obs`` alone.
 
     Returns:
         the :class:`RunConfig` written to ``run.json`` (with wall time and env steps/s).
@@ -316,9 +336,27 @@ def train_policy(
     steps = int(steps if steps is not None else special["n_timesteps"])
     if steps <= 0 or n_envs <= 0:
         raise ValueError(f"train_policy: steps and n_envs must be > 0, got {steps}, {n_envs}")
+    if teacher is not None:
+        if obs == "proprio" or obs not in OBS_MODES or teacher not in OBS_MODES[1:] or teacher == obs:
+            raise ValueError(f"train_policy: a teacher needs a wrench obs mode and another wrench source, got obs "
+                             f"{obs!r}, teacher {teacher!r}")
+        if not 0.0 < float(teacher_until) <= 1.0:
+            raise ValueError(f"train_policy: teacher_until must be a fraction of the steps in (0, 1], got "
+                             f"{teacher_until!r}")
     config = RunConfig(algo, obs, env_id, steps, int(seed), n_envs, vec_env, env_kwargs, dict(source_kwargs or {}),
-                       raw, None if hyperparams_file is None else str(hyperparams_file))
-    venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", source_kwargs)
+                       raw, None if hyperparams_file is None else str(hyperparams_file), teacher=teacher,
+                       teacher_until=float(teacher_until) if teacher else 0.0)
+    if teacher is None:
+        venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", source_kwargs)
+    else:
+        from policies.pressure_signal import env_actuation_signal, source_defaults
+
+        curriculum = {"student": obs, "teacher": teacher, "seed": int(seed),
+                      "student_kwargs": {**source_defaults(obs, env_actuation_signal(env_kwargs)),
+                                         **dict(source_kwargs or {})},
+                      "teacher_kwargs": source_defaults(teacher, env_actuation_signal(env_kwargs))}
+        venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", curriculum,
+                            source="curriculum")
     eval_env = make_vec_env(env_id, obs, 1, EVAL_SEED_BASE + int(seed), env_kwargs, "dummy", None, source_kwargs)
     if special["normalize"] is not None:
         norm = {"gamma": algo_kwargs.get("gamma", 0.99), **special["normalize"]}
@@ -328,6 +366,12 @@ def train_policy(
     callback = EvalCallback(eval_env, n_eval_episodes=n_eval_episodes, eval_freq=max(eval_freq // n_envs, 1),
                             log_path=str(out / "eval"), best_model_save_path=str(out / "best"), deterministic=True,
                             verbose=verbose)
+    if teacher is not None:
+        from stable_baselines3.common.callbacks import CallbackList
+
+        from policies.teacher_curriculum import TeacherShareSchedule, find_curriculum_source
+
+        callback = CallbackList([TeacherShareSchedule(find_curriculum_source(venv), steps, teacher_until), callback])
     tb = str(out / "tb") if _tensorboard_available() else None
     model = _algo_class(algo)(special["policy"], venv, seed=int(seed), tensorboard_log=tb, device="cpu",
                               verbose=verbose, **algo_kwargs)
@@ -349,11 +393,41 @@ def train_policy(
     return config
 
 
-def _load_eval_env(run_dir: Path, config: RunConfig) -> Any:
+def _zero_wrench_std(venv: Any) -> Any:
+    """``venv`` with ``wrench_std`` set to 0 in every observation (terminal ones included): what a policy trained on
+    a deterministic source saw (:data:`DETERMINISTIC_SOURCES`)."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class ZeroWrenchStd(VecEnvWrapper):
+        def reset(self):
+            return _zero_std(self.venv.reset())
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            for info in infos:
+                if "terminal_observation" in info:
+                    info["terminal_observation"] = _zero_std(info["terminal_observation"])
+            return _zero_std(obs), rewards, dones, infos
+
+    return ZeroWrenchStd(venv)
+
+
+def _zero_std(obs: dict) -> dict:
+    obs = dict(obs)
+    obs["wrench_std"] = np.zeros_like(obs["wrench_std"])
+    return obs
+
+
+def _load_eval_env(run_dir: Path, config: RunConfig, source: str | None = None,
+                   source_kwargs: dict[str, Any] | None = None) -> Any:
     from stable_baselines3.common.vec_env import VecNormalize
 
-    venv = make_vec_env(config.env_id, config.obs, 1, EVAL_SEED_BASE, config.env_kwargs, "dummy", None,
-                        config.source_kwargs)
+    obs = source or config.obs
+    # the run's source kwargs (e.g. its FDN checkpoint) only apply to its own source
+    venv = make_vec_env(config.env_id, obs, 1, EVAL_SEED_BASE, config.env_kwargs, "dummy", None,
+                        config.source_kwargs if source is None else dict(source_kwargs or {}))
+    if source is not None and config.obs in DETERMINISTIC_SOURCES:
+        venv = _zero_wrench_std(venv)
     norm_path = run_dir / "vecnormalize.pkl"
     if norm_path.is_file():
         venv = VecNormalize.load(str(norm_path), venv)
@@ -362,29 +436,49 @@ def _load_eval_env(run_dir: Path, config: RunConfig) -> Any:
     return venv
 
 
+#: wrench sources whose ``wrench_std`` is always 0: a policy trained on one gets a zero std from any substitute
+DETERMINISTIC_SOURCES = ("sensor", "delayed")
+
+
+def eval_table_name(best: bool = False, source: str | None = None) -> str:
+    """Stem of the evaluation table ``evaluate_run`` writes: ``eval``, ``eval_best``, ``eval_on_<source>``..."""
+    return ("eval_best" if best else "eval") + (f"_on_{source}" if source else "")
+
+
 def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = EVAL_SEED_BASE, best: bool = False,
-                 deterministic: bool = True, write: bool = True) -> list[dict[str, float]]:
+                 deterministic: bool = True, write: bool = True, source: str | None = None,
+                 source_kwargs: dict[str, Any] | None = None) -> list[dict[str, float]]:
     """Evaluate the model of ``run_dir`` on ``episodes`` seeded episodes (seeds ``seed .. seed + episodes - 1``).
 
     Writes ``eval.md`` / ``eval.csv`` (:func:`policies.force_eval.write_table`) and ``learning_curve.png`` into
     ``run_dir`` when ``write``; returns the rows. ``best`` evaluates ``best/best_model.zip`` instead of the final
-    model.
+    model. ``source`` (an :data:`OBS_MODES` wrench mode) runs the policy on that wrench source instead of the one
+    it was trained on (deploy-time substitution, module docstring), built with ``source_kwargs`` (e.g. its FDN
+    checkpoint); the table is then ``eval_on_<source>``.
     """
     from policies.force_eval import evaluate_episodes, write_table
 
     run_dir = Path(run_dir)
     config = load_run(run_dir)
+    if source is not None:
+        if source not in OBS_MODES[1:]:
+            raise ValueError(f"evaluate_run: source must be one of {OBS_MODES[1:]}, got {source!r}")
+        if config.obs == "proprio":
+            raise ValueError(f"{run_dir}: trained with --obs proprio (no wrench observation), so there is no "
+                             f"wrench source to replace with {source!r}")
+        if source == config.obs:
+            raise ValueError(f"{run_dir}: trained on the {source!r} source already; leave the source out")
     model_path = run_dir / ("best/best_model.zip" if best else "model.zip")
     if not model_path.is_file():
         raise FileNotFoundError(f"{model_path}: no saved model (did the training finish?)")
-    venv = _load_eval_env(run_dir, config)
+    venv = _load_eval_env(run_dir, config, source, source_kwargs)
     try:
         model = _algo_class(config.algo).load(str(model_path), device="cpu")
         rows = evaluate_episodes(venv, model, [seed + i for i in range(episodes)], deterministic=deterministic)
     finally:
         venv.close()
     if write:
-        write_table(rows, run_dir, "eval_best" if best else "eval")
+        write_table(rows, run_dir, eval_table_name(best, source))
         plot_learning_curves({f"{config.algo} {config.obs}": [run_dir]}, run_dir / "learning_curve.png")
     return rows
 

@@ -280,6 +280,20 @@ def test_rl_study_gap_closure_interval_covers_the_true_closure() -> None:
     assert np.isnan(mod.gap_closure_ci([-300.0, -290.0], [-450.0, -440.0], [-400.0, -390.0])[1])
 
 
+def test_rl_study_deploy_pairs_are_checked() -> None:
+    """``--deploy TRAIN:RUN`` needs two different wrench modes, TRAIN among the study's --obs; bad ones stop the
+    study before anything runs, naming the pair."""
+    import argparse
+
+    mod = _rl_study_module()
+    args = argparse.Namespace(obs=["proprio", "sensor", "fdn"], deploy=["sensor:fdn", "sensor:delayed"])
+    assert mod._deploy_pairs(args) == [("sensor", "fdn"), ("sensor", "delayed")]
+    for bad in ("sensor", "sensor:sensor", "proprio:fdn", "sensor:nope", "delayed:fdn"):
+        args.deploy = [bad]
+        with pytest.raises(SystemExit, match=bad):
+            mod._deploy_pairs(args)
+
+
 def test_rl_study_seeds_to_resolve_gives_the_stated_standard_error() -> None:
     """The seeds-per-mode estimate is what a repeated study needs: Monte Carlo studies with that many seeds per
     mode (returns drawn with the spread the estimate saw) give a seed-mean gap closure whose standard deviation is the

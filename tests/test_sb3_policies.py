@@ -130,6 +130,42 @@ def test_wrench_observation_modes(tmp_path, obs):
     assert np.isfinite(rows[0]["return"]) and rows[0]["steps"] == 70  # 0.7 s episode
 
 
+def test_a_sensor_trained_policy_runs_on_another_source(tmp_path):
+    """Deploy-time substitution: a policy trained on the privileged sensor runs on the FDN estimate with the
+    observation layout it was trained on — the FDN's mean, and a zero wrench_std (the sensor never had one) — and
+    the table goes to eval_on_fdn.*, leaving the run's own eval table alone; impossible substitutions are refused."""
+    from estimator.testing import tiny_fdn_checkpoint
+    from policies.sb3 import _load_eval_env, eval_table_name
+
+    out = tmp_path / "sensor"
+    train_policy("ppo", "sensor", 128, 0, out, env_kwargs=SHORT_ENV, hyperparams_file=_tiny_conf(tmp_path),
+                 vec_env="dummy", eval_freq=10**9, progress_bar=False)
+    kw = {"forecaster": str(tiny_fdn_checkpoint(tmp_path / "tiny", steps=5))}
+    config = load_run(out)
+    own, swapped = _load_eval_env(out, config), _load_eval_env(out, config, "fdn", kw)
+    own.reset(), swapped.reset()
+    action = np.zeros((1,) + own.action_space.shape, dtype=np.float32)
+    for _ in range(60):  # past the 0.1 s offset window and the FDN's warm-up
+        own.step(action), swapped.step(action)
+    raw_own, raw_fdn = own.get_original_obs(), swapped.get_original_obs()
+    own.close(), swapped.close()
+    assert np.all(raw_fdn["wrench_std"] == 0.0) and np.all(raw_own["wrench_std"] == 0.0)
+    assert not np.allclose(raw_fdn["wrench_mean"], raw_own["wrench_mean"])  # the estimate, not the sensor
+    rows = evaluate_run(out, episodes=1, source="fdn", source_kwargs=kw)
+    assert np.isfinite(rows[0]["return"]) and rows[0]["steps"] == 70
+    assert (out / "eval_on_fdn.csv").is_file() and not (out / "eval.csv").exists()
+    assert eval_table_name(True, "fdn") == "eval_best_on_fdn"
+    with pytest.raises(ValueError, match="already"):
+        evaluate_run(out, episodes=1, source="sensor", write=False)
+    with pytest.raises(ValueError, match="source must be one of"):
+        evaluate_run(out, episodes=1, source="proprio", write=False)
+    proprio = tmp_path / "proprio"
+    train_policy("ppo", "proprio", 128, 0, proprio, env_kwargs=SHORT_ENV, hyperparams_file=_tiny_conf(tmp_path),
+                 vec_env="dummy", eval_freq=10**9, progress_bar=False)
+    with pytest.raises(ValueError, match="proprio"):
+        evaluate_run(proprio, episodes=1, source="fdn", write=False)
+
+
 def test_model_observer_observations_follow_the_envs_pressure_signal():
     """On a load-pressure env the "observer" and "fused" observation sources read the load pressure (and the fused
     filter's bias state sits on the primary) without being told; on Δp they keep the Δp model."""

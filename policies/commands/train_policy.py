@@ -4,11 +4,14 @@
                      [--env ID] [--env-kwargs JSON] [--source-kwargs JSON] [--conf-file YAML] [--n-envs N]
                      [--vec-env subproc|dummy]
                      [--eval-freq N] [--eval-episodes N] [--episodes N] [--no-progress]
+                     [--teacher sensor [--teacher-until 0.5]]
 
 Hyperparameters come from the RL-Zoo-style YAML (default: the shipped configs/policy/<algo>.yaml, keyed by env
 id). Writes the model, the VecNormalize statistics, TensorBoard logs, Monitor files, the EvalCallback results and
 a learning-curve PNG into DIR, then (unless --episodes 0) the seeded evaluation table of fdn eval-policy
-(eval.md / eval.csv).
+(eval.md / eval.csv). ``--teacher sensor`` trains a sensorless policy (e.g. ``--obs fdn``) with a privileged-teacher
+curriculum: the training envs serve the sensor's wrench instead of the estimate in a share of the episodes that falls
+linearly from 1 to 0 at ``--teacher-until`` of the steps (policies.teacher_curriculum); evaluation is on --obs alone.
 """
 
 from __future__ import annotations
@@ -51,6 +54,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--episodes", type=int, default=10,
                         help="final seeded evaluation episodes (default: 10; 0: none)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--teacher", default=None, choices=[m for m in OBS_MODES if m != "proprio"],
+                        help="privileged source served early in training instead of --obs's (e.g. sensor)")
+    parser.add_argument("--teacher-until", type=float, default=0.5,
+                        help="fraction of the steps at which the teacher's share reaches 0 (default: 0.5)")
     parser.set_defaults(command="train-policy")
     return parser
 
@@ -74,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
                               env_kwargs=parsed["--env-kwargs"], hyperparams_file=args.conf_file,
                               n_envs=args.n_envs, vec_env=args.vec_env, eval_freq=args.eval_freq,
                               n_eval_episodes=args.eval_episodes, progress_bar=not args.no_progress,
-                              source_kwargs=parsed["--source-kwargs"])
+                              source_kwargs=parsed["--source-kwargs"], teacher=args.teacher,
+                              teacher_until=args.teacher_until)
     except (KeyError, ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"fdn train-policy: {exc}", file=sys.stderr)
         return 2

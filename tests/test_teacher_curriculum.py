@@ -1,0 +1,87 @@
+"""The privileged-teacher curriculum (policies/teacher_curriculum.py): one wrench source made of two."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+import policies  # noqa: F401  (registers "curriculum")
+from estimator.sources import PRIOR_STD, SensorSource, make_source
+from policies.teacher_curriculum import TeacherCurriculumSource, teacher_share_at
+
+
+def _feed(source, n_streams: int, ticks: int, rng: np.random.Generator, reference=None):
+    """Feed ``ticks`` samples of random (q, u, measurement); returns the last estimates of source and reference."""
+    for _ in range(ticks):
+        q, u, m = rng.normal(size=(n_streams, 6)), rng.normal(size=(n_streams, 6)), rng.normal(size=(n_streams, 6))
+        est = source.update(q, u, m)
+        ref = None if reference is None else reference.update(q, u, m)
+    return est, ref
+
+
+def test_each_episode_gets_the_drawn_source_and_always_the_students_std():
+    """Share 1: every stream serves the teacher's mean (equal to a sensor fed the same samples); share 0 after a
+    reset of one stream: that stream serves the student's, the other keeps its teacher; the std is the student's in
+    both cases, so a policy cannot tell which source it got."""
+    rng = np.random.default_rng(0)
+    src = TeacherCurriculumSource(2, (0.1,), student="none", teacher="sensor", teacher_share=1.0, static_s=0.05)
+    est, ref = _feed(src, 2, 20, rng, SensorSource(2, (0.1,), static_s=0.05))
+    np.testing.assert_array_equal(est.mean, ref.mean)
+    assert est.valid.all() and est.warm.all()
+    np.testing.assert_array_equal(est.std, np.broadcast_to(PRIOR_STD, (2, 1, 6)))  # the student's (NoneSource)
+    src.teacher_share = 0.0
+    src.reset([1])
+    est, _ = _feed(src, 2, 20, rng)
+    assert np.any(est.mean[0] != 0.0) and np.all(est.mean[1] == 0.0)  # teacher kept, student drawn
+    assert est.valid.tolist() == [True, False]  # the student NoneSource is never valid
+    np.testing.assert_array_equal(est.std[0], est.std[1])
+
+
+def test_the_draws_follow_the_share_and_the_seed():
+    """Over many resets the served share matches teacher_share; the same seed gives the same assignment."""
+    def assignments(seed: int) -> np.ndarray:
+        src = TeacherCurriculumSource(4, (0.1,), student="none", teacher="sensor", teacher_share=0.3, seed=seed)
+        picks = []
+        for _ in range(500):
+            src.reset()
+            picks.append(src.use_teacher.copy())
+        return np.array(picks)
+
+    a = assignments(7)
+    assert a.mean() == pytest.approx(0.3, abs=0.03)
+    np.testing.assert_array_equal(a, assignments(7))
+    assert not np.array_equal(a, assignments(8))
+
+
+def test_share_schedule_and_bad_settings():
+    """The share falls linearly from 1 to 0 at ``until`` of the steps and stays 0; bad values are refused."""
+    assert [teacher_share_at(t, 1000, 0.5) for t in (0, 250, 500, 900)] == [1.0, 0.5, 0.0, 0.0]
+    assert teacher_share_at(0, 1000, 0.0) == 0.0
+    with pytest.raises(ValueError, match="teacher_share"):
+        TeacherCurriculumSource(1, (0.1,), student="none", teacher="sensor", teacher_share=1.5)
+    with pytest.raises(ValueError, match="both 'sensor'"):
+        make_source("curriculum", n_streams=1, student="sensor", teacher="sensor")
+
+
+def test_train_policy_with_a_teacher_records_it_and_evaluates_on_the_student(tmp_path):
+    """fdn train-policy --obs fdn --teacher sensor: the run says so, its saved policy is evaluated on FDN alone."""
+    from estimator.testing import tiny_fdn_checkpoint
+    from policies.sb3 import evaluate_run, load_run, train_policy
+    from tests.test_sb3_policies import SHORT_ENV, _tiny_conf
+
+    kw = {"forecaster": str(tiny_fdn_checkpoint(tmp_path / "tiny", steps=5))}
+    config = train_policy("ppo", "fdn", 128, 0, tmp_path / "run", env_kwargs=SHORT_ENV,
+                          hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy", eval_freq=10**9,
+                          progress_bar=False, source_kwargs=kw, teacher="sensor", teacher_until=0.5)
+    assert config.finished and (config.teacher, config.teacher_until) == ("sensor", 0.5)
+    again = load_run(tmp_path / "run")
+    assert (again.obs, again.teacher) == ("fdn", "sensor")
+    rows = evaluate_run(tmp_path / "run", episodes=1, write=False)
+    assert np.isfinite(rows[0]["return"])
+    with pytest.raises(ValueError, match="teacher"):
+        train_policy("ppo", "proprio", 128, 0, tmp_path / "bad", env_kwargs=SHORT_ENV, teacher="sensor",
+                     hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy", progress_bar=False)
