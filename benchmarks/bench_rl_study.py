@@ -232,13 +232,15 @@ def gap_closure_spread(proprio: list[float], sensor: list[float], fdn: list[floa
 
 
 def gap_closure_ci(proprio: list[float], sensor: list[float], other: list[float], level: float = 0.9,
-                   n_resamples: int = 9999, seed: int = 0) -> tuple[float, float]:
+                   n_resamples: int = 9999, seed: int = 0, paired_with_sensor: bool = False) -> tuple[float, float]:
     """Percentile-bootstrap confidence interval of the seed-mean gap closure c = (ō − p̄) / (s̄ − p̄): the training
     seeds of each mode are resampled independently (:func:`scipy.stats.bootstrap`, ``paired=False``), so the interval
     says what the study's seeds allow about the closure a study with many seeds would measure. Returns ``(low,
     high)`` at ``level``; NaN with fewer than 2 seeds in a mode or a seed-mean gap ≤ 0. On few seeds it is too
     narrow, as every bootstrap is (the seeds' spread underestimates the runs'): in simulated studies with normal
-    returns a 90 % interval covers the true closure in ~82 % of them at 5 seeds per mode, ~85 % at 8."""
+    returns a 90 % interval covers the true closure in ~82 % of them at 5 seeds per mode, ~85 % at 8.
+    ``paired_with_sensor``: ``other[i]`` is the policy of ``sensor[i]`` run on another source (deploy-time
+    substitution), so the pairs are resampled together (their shared policy quality cancels in the difference)."""
     from scipy.stats import bootstrap
 
     if min(len(proprio), len(sensor), len(other)) < 2 or np.mean(sensor) <= np.mean(proprio):
@@ -249,9 +251,22 @@ def gap_closure_ci(proprio: list[float], sensor: list[float], other: list[float]
         with np.errstate(divide="ignore", invalid="ignore"):
             return (np.mean(o, axis=axis) - mp) / (np.mean(s, axis=axis) - mp)
 
-    res = bootstrap((np.asarray(proprio, float), np.asarray(sensor, float), np.asarray(other, float)), closure,
-                    paired=False, vectorized=True, confidence_level=level, n_resamples=n_resamples,
-                    method="percentile", rng=np.random.default_rng(seed))
+    kw = {"paired": False, "vectorized": True, "confidence_level": level, "n_resamples": n_resamples,
+          "method": "percentile", "rng": np.random.default_rng(seed)}
+    if paired_with_sensor:
+        if len(sensor) != len(other):
+            raise ValueError(f"gap_closure_ci: paired samples need as many sensor as other seeds, got {len(sensor)} "
+                             f"and {len(other)}")
+        s_arr, o_arr = np.asarray(sensor, float), np.asarray(other, float)
+
+        def paired_closure(p: np.ndarray, idx: np.ndarray, axis: int = -1) -> np.ndarray:
+            i = idx.astype(int)  # resampled indices of the (sensor, other) pairs
+            return closure(p, s_arr[i], o_arr[i], axis=axis)
+
+        res = bootstrap((np.asarray(proprio, float), np.arange(len(sensor), dtype=float)), paired_closure, **kw)
+    else:
+        res = bootstrap((np.asarray(proprio, float), np.asarray(sensor, float), np.asarray(other, float)), closure,
+                        **kw)
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
@@ -289,12 +304,14 @@ def report(args: argparse.Namespace) -> None:
                 per_mode.setdefault(obs, []).append(summarise(_read_rows(run_dir / "eval.csv"), METRIC_COLUMNS))
                 dirs.setdefault(obs, []).append(run_dir)
     deployed = {}  # "TRAIN:RUN" -> one summary per seed with a deploy table
+    deployed_seeds: dict[str, list[int]] = {}
     for train, run in _deploy_pairs(args):
         for seed in args.seeds:
             path = _deploy_rows(out / train / f"seed{seed}", run)
             if path.is_file():
                 deployed.setdefault(f"{train}:{run}", []).append(summarise(_read_rows(path)[:args.episodes],
                                                                            METRIC_COLUMNS))
+                deployed_seeds.setdefault(f"{train}:{run}", []).append(seed)
     if not per_mode:
         log.info("report: no finished run under %s", out)
         return
@@ -355,11 +372,14 @@ def report(args: argparse.Namespace) -> None:
             rd = float(np.mean([x["return_mean"] for x in summaries]))
             closed = (rd - rp) / gap if gap != 0 else float("nan")
             returns = [x["return_mean"] for x in summaries]
-            ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], returns)
+            sensor_seeds = [seed for seed in args.seeds if _run_done(out / "sensor" / f"seed{seed}")]
+            paired = train == "sensor" and deployed_seeds[key] == sensor_seeds
+            ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], returns, paired_with_sensor=paired)
             ratio = (float(np.mean([x["rms_force_error_N_mean"] for x in summaries]))
                      / float(by[name["sensor"]]["rms_force_error_N_mean"]))
             lines += [f"- closed by PPO trained on {train} and run on {run} (deploy-time substitution, the same "
-                      f"{len(summaries)} policies as the {train} row): {100 * closed:.0f} %, 90 % bootstrap interval "
+                      f"{len(summaries)} policies as the {train} row): {100 * closed:.0f} %, 90 % bootstrap interval"
+                      f"{' (sensor and substitute resampled in pairs)' if paired else ''} "
                       f"{100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; RMS force error / sensor: {ratio:.2f}"]
         if gap <= 0:
             lines.append("- proprio matches or beats sensor: on this task, force sensing does not pay (change the "

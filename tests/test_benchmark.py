@@ -280,6 +280,23 @@ def test_rl_study_gap_closure_interval_covers_the_true_closure() -> None:
     assert np.isnan(mod.gap_closure_ci([-300.0, -290.0], [-450.0, -440.0], [-400.0, -390.0])[1])
 
 
+def test_rl_study_paired_interval_lets_the_shared_policy_quality_cancel() -> None:
+    """Deploy-time substitution runs the sensor row's own policies on another source: resampled in pairs, a
+    substitute that loses a steady 10 on every policy gets a narrow interval around its closure, while resampling
+    the two rows independently mixes in the policies' spread; unequal pair counts are refused."""
+    mod = _rl_study_module()
+    rng = np.random.default_rng(3)
+    proprio = list(rng.normal(-500.0, 10.0, 5))
+    sensor = list(rng.normal(-300.0, 40.0, 5))
+    substitute = [x - 10.0 + rng.normal(0.0, 2.0) for x in sensor]
+    point = (np.mean(substitute) - np.mean(proprio)) / (np.mean(sensor) - np.mean(proprio))
+    lo_p, hi_p = mod.gap_closure_ci(proprio, sensor, substitute, n_resamples=2000, paired_with_sensor=True)
+    lo_u, hi_u = mod.gap_closure_ci(proprio, sensor, substitute, n_resamples=2000)
+    assert lo_p <= point <= hi_p and hi_p - lo_p < 0.5 * (hi_u - lo_u)
+    with pytest.raises(ValueError, match="as many sensor as other"):
+        mod.gap_closure_ci(proprio, sensor, substitute[:4], paired_with_sensor=True)
+
+
 def test_rl_study_deploy_pairs_are_checked() -> None:
     """``--deploy TRAIN:RUN`` needs two different wrench modes, TRAIN among the study's --obs; bad ones stop the
     study before anything runs, naming the pair."""
