@@ -54,6 +54,15 @@ def stats(tag):
     REC.clear()
     err = a[:, 0] - a[:, 1]
     contact = np.abs(a[:, 1]) > 20
+    from scipy.signal import butter, sosfiltfilt
+
+    sos = butter(2, 1.0, fs=100.0, output="sos")  # the paper's 1 Hz band split, 100 Hz samples
+    lf_err = sosfiltfilt(sos, err) if len(err) > 50 else err
+    lf_sensor = sosfiltfilt(sos, a[:, 1]) if len(err) > 50 else a[:, 1]
+    print(f"  error below 1 Hz RMS {np.sqrt(np.mean(lf_err**2)):.1f} N (mean {lf_err.mean():+.1f}), above "
+          f"{np.sqrt(np.mean((err - lf_err)**2)):.1f} N; sensor Fn std below 1 Hz {lf_sensor.std():.1f} N, above "
+          f"{(a[:, 1] - lf_sensor).std():.1f} N; corr below 1 Hz "
+          f"{np.corrcoef(lf_sensor + lf_err, lf_sensor)[0, 1]:.2f}")
     print(f"{tag}: {len(a)} steps, sensor |Fn| mean {np.abs(a[:, 1]).mean():.1f} N (contact {contact.mean():.0%}); "
           f"FDN error mean {err.mean():+.1f} N, RMS {np.sqrt((err**2).mean()):.1f} N; in contact mean "
           f"{err[contact].mean():+.1f} RMS {np.sqrt((err[contact]**2).mean()):.1f} N; "
@@ -90,6 +99,9 @@ if __name__ == "__main__":
             return v
         return model.predict(a[0], deterministic=True)[0]
 
+    def trained_stochastic(what, *a):  # as PPO acts while it trains: the Gaussian's mean plus exploration noise
+        return trained(what, *a) if what == "venv" else model.predict(a[0], deterministic=False)[0]
+
     def untrained(what, *a):
         if what == "venv":
             return a[0]
@@ -100,5 +112,6 @@ if __name__ == "__main__":
         return a[0] if what == "venv" else np.zeros((1,) + model.action_space.shape)
 
     run(trained, config.env_kwargs, episodes, "sensor-trained PPO seed 0")
+    run(trained_stochastic, config.env_kwargs, episodes, "sensor-trained PPO seed 0, stochastic actions")
     run(untrained, config.env_kwargs, episodes, "untrained (N(0, e^-1) actions)")
     run(zero, config.env_kwargs, episodes, "zero actions")
