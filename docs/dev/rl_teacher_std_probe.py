@@ -1,0 +1,53 @@
+"""Does FDN's std channel keep PPO from learning to use the wrench? (README, "Sensorless force control with RL")
+
+In the fdn_teacher runs the training return followed the proprio curve even while the sensor served most episodes;
+there, wrench_mean is the sensor's exactly and only wrench_std differs from a sensor run (FDN's std instead of 0).
+This trains PPO with the curriculum source held at teacher share 1 (the sensor's mean, FDN's std, every episode) for
+``--steps`` and prints its training return (mean of the episodes ending in each 25k-step window, all envs) beside the
+committed sensor / proprio / fdn runs' at the same steps.
+
+    MUJOCO_GL=egl OMP_NUM_THREADS=1 PYTHONPATH=. python docs/dev/rl_teacher_std_probe.py [--steps 100000] [--seed 0]
+"""
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+import policies.teacher_curriculum as tc
+from policies.sb3 import train_policy
+
+STUDY = Path("results/rl_study")
+WINDOW = 25_000
+
+
+def windows(run_dir: Path, steps: int) -> list[float]:
+    """Mean training return of the episodes ending in each WINDOW-step window (env steps over all envs)."""
+    frames = [np.genfromtxt(f, delimiter=",", skip_header=2, usecols=(0, 1), ndmin=2)
+              for f in sorted((run_dir / "monitor").glob("*.monitor.csv"))]  # columns r, l
+    n_envs = len(frames)
+    ends = np.concatenate([np.cumsum(f[:, 1]) * n_envs for f in frames])  # ~ global env steps
+    rets = np.concatenate([f[:, 0] for f in frames])
+    return [float(rets[(ends > a) & (ends <= a + WINDOW)].mean()) for a in range(0, steps, WINDOW)]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=100_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="outputs/rl_teacher_std_probe")
+    args = p.parse_args()
+    out = Path(args.out) / f"seed{args.seed}"
+    if not (out / "run.json").is_file():
+        tc.teacher_share_at = lambda *a: 1.0  # hold the teacher: every episode gets the sensor's mean
+        train_policy("ppo", "fdn", args.steps, args.seed, out, teacher="sensor", teacher_until=1.0,
+                     progress_bar=False)
+    print(f"training return per {WINDOW // 1000}k-step window (steps {WINDOW // 1000}k ... {args.steps // 1000}k)")
+    print(f"  sensor mean + FDN std, seed {args.seed}: {np.round(windows(out, args.steps), 0).tolist()}")
+    for mode in ("sensor", "proprio", "fdn"):
+        per_seed = [windows(d, args.steps) for d in sorted((STUDY / mode).glob("seed*"))]
+        print(f"  {mode:8s} seeds mean: {np.round(np.mean(per_seed, axis=0), 0).tolist()}  "
+              f"(seed {args.seed}: {np.round(per_seed[args.seed], 0).tolist()})")
+
+
+if __name__ == "__main__":
+    main()
