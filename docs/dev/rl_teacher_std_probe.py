@@ -4,7 +4,8 @@ In the fdn_teacher runs the training return followed the proprio curve even whil
 there, wrench_mean is the sensor's exactly and only wrench_std differs from a sensor run (FDN's std instead of 0).
 This trains PPO with the curriculum source held at teacher share 1 (the sensor's mean, FDN's std, every episode) for
 ``--steps`` and prints its training return (mean of the episodes ending in each 25k-step window, all envs) beside the
-committed sensor / proprio / fdn runs' at the same steps.
+committed sensor / proprio / fdn runs' at the same steps. ``--variant fdn_mean_zero_std`` trains on FDN's mean
+with ``wrench_std`` held at 0 instead (the observation the sensor-trained policies got when run on FDN).
 
     MUJOCO_GL=egl OMP_NUM_THREADS=1 PYTHONPATH=. python docs/dev/rl_teacher_std_probe.py [--steps 100000] [--seed 0]
 """
@@ -34,15 +35,38 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--variant", choices=("sensor_mean_fdn_std", "fdn_mean_zero_std"), default="sensor_mean_fdn_std",
+                   help="sensor_mean_fdn_std: the curriculum held at teacher share 1; fdn_mean_zero_std: FDN's "
+                        "mean with wrench_std 0, as the sensor runs saw it")
     p.add_argument("--out", default="outputs/rl_teacher_std_probe")
     args = p.parse_args()
-    out = Path(args.out) / f"seed{args.seed}"
+    out = Path(args.out) / ("" if args.variant == "sensor_mean_fdn_std" else args.variant) / f"seed{args.seed}"
     if not (out / "run.json").is_file():
-        tc.teacher_share_at = lambda *a: 1.0  # hold the teacher: every episode gets the sensor's mean
-        train_policy("ppo", "fdn", args.steps, args.seed, out, teacher="sensor", teacher_until=1.0,
-                     progress_bar=False)
+        if args.variant == "sensor_mean_fdn_std":
+            tc.teacher_share_at = lambda *a: 1.0  # hold the teacher: every episode gets the sensor's mean
+            train_policy("ppo", "fdn", args.steps, args.seed, out, teacher="sensor", teacher_until=1.0,
+                         progress_bar=False)
+        else:
+            import estimator.sources as sources
+
+            fdn = sources._REGISTRY["fdn"]
+
+            def fdn_zero_std(**kw):  # this process only: FDN's mean, valid and warm flags, std 0
+                src = fdn(**kw)
+                update = src.update
+
+                def zero_std_update(*a, **k):
+                    est = update(*a, **k)
+                    return sources.WrenchEstimate(mean=est.mean, std=np.zeros_like(est.std), valid=est.valid,
+                                                  warm=est.warm)
+
+                src.update = zero_std_update
+                return src
+
+            sources._REGISTRY["fdn"] = fdn_zero_std
+            train_policy("ppo", "fdn", args.steps, args.seed, out, progress_bar=False)
     print(f"training return per {WINDOW // 1000}k-step window (steps {WINDOW // 1000}k ... {args.steps // 1000}k)")
-    print(f"  sensor mean + FDN std, seed {args.seed}: {np.round(windows(out, args.steps), 0).tolist()}")
+    print(f"  {args.variant}, seed {args.seed}: {np.round(windows(out, args.steps), 0).tolist()}")
     for mode in ("sensor", "proprio", "fdn"):
         per_seed = [windows(d, args.steps) for d in sorted((STUDY / mode).glob("seed*"))]
         print(f"  {mode:8s} seeds mean: {np.round(np.mean(per_seed, axis=0), 0).tolist()}  "
