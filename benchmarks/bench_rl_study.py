@@ -97,10 +97,12 @@ def _env_kwargs(args: argparse.Namespace) -> dict:
 
 def _deploy_pairs(args: argparse.Namespace) -> list[tuple[str, str]]:
     """``--deploy TRAIN:RUN`` pairs, checked: TRAIN a wrench mode of ``--obs``, RUN another wrench source."""
+    from policies.sb3 import OBS_MODES
+
     pairs = []
+    modes = tuple(m for m in OBS_MODES if m != "proprio")
     for item in getattr(args, "deploy", None) or []:
         train, sep, run = item.partition(":")
-        modes = ("sensor", "delayed", "fdn", "fused", "observer")
         if not sep or train not in modes or run not in modes or train == run:
             raise SystemExit(f"--deploy {item!r}: expected TRAIN:RUN with two different wrench modes of {modes}, "
                              "e.g. sensor:fdn")
@@ -367,12 +369,12 @@ def report(args: argparse.Namespace) -> None:
                       f"seeds per mode for ±10 points (one standard error): {need:.0f}",
                       f"- RMS force error {mode} / sensor: {ratio:.2f}"
                       + (" (target ≤ 1.3)" if mode in ("fdn", "fdn_teacher") else "")]
+        sensor_seeds = [seed for seed in args.seeds if _run_done(out / "sensor" / f"seed{seed}")]
         for key, summaries in deployed.items():
             train, _, run = key.partition(":")
             rd = float(np.mean([x["return_mean"] for x in summaries]))
             closed = (rd - rp) / gap if gap != 0 else float("nan")
             returns = [x["return_mean"] for x in summaries]
-            sensor_seeds = [seed for seed in args.seeds if _run_done(out / "sensor" / f"seed{seed}")]
             paired = train == "sensor" and deployed_seeds[key] == sensor_seeds
             ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], returns, paired_with_sensor=paired)
             ratio = (float(np.mean([x["rms_force_error_N_mean"] for x in summaries]))

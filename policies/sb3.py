@@ -190,8 +190,10 @@ def wrap_wrench(venv: Any, obs: str, env_id: str, env_kwargs: dict[str, Any],
                            f"({exc}); use --obs proprio") from exc
     from policies.pressure_signal import env_actuation_signal, source_defaults
 
-    kw = {"static_s": _env_static_seconds(env_id, env_kwargs),
-          **source_defaults(obs, env_actuation_signal(env_kwargs)), **dict(source_kwargs or {})}
+    # obs's pressure-signal defaults configure obs's own source; a source built in its place (the curriculum)
+    # carries its parts' defaults in source_kwargs
+    defaults = source_defaults(obs, env_actuation_signal(env_kwargs)) if source is None else {}
+    kw = {"static_s": _env_static_seconds(env_id, env_kwargs), **defaults, **dict(source_kwargs or {})}
     return VecWrenchObservation(venv, source or obs, horizons_s=horizons_s, source_kwargs=kw)
 
 

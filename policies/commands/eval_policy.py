@@ -29,7 +29,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes (default: 10)")
     parser.add_argument("--seed", type=int, default=1_000_000, help="first episode seed (default: 1000000)")
     parser.add_argument("--best", action="store_true", help="evaluate best/best_model.zip instead of model.zip")
-    parser.add_argument("--source", default=None, choices=["sensor", "delayed", "fdn", "fused", "observer"],
+    from policies.sb3 import OBS_MODES
+
+    parser.add_argument("--source", default=None, choices=[m for m in OBS_MODES if m != "proprio"],
                         help="run the policy on this wrench source instead of the one it was trained on")
     parser.set_defaults(command="eval-policy")
     return parser
