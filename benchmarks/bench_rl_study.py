@@ -71,20 +71,33 @@ def _read_rows(path: Path) -> list[dict[str, float]]:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
 
 
-#: study modes that are an obs mode trained with a privileged teacher (``train_policy(teacher=...)``)
-TEACHER_MODES = {"fdn_teacher": ("fdn", "sensor")}
+#: study modes that are an obs mode trained with a privileged teacher: ``train_policy`` keywords of each.
+#: fdn_teacher: the sensor's share falls linearly to 0 at --teacher-until, the policy sees FDN's std throughout;
+#: fdn_handover: the sensor serves every episode until --teacher-until, FDN every one after, and the policy never
+#: sees a std (the sensor-trained policies run on FDN with a zero std, the deploy row)
+TEACHER_MODES = {
+    "fdn_teacher": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "linear", "wrench_std": True},
+    "fdn_handover": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "wrench_std": False},
+}
 
 
 def _label(mode: str) -> str:
     """The table's name of a study mode."""
     if mode in TEACHER_MODES:
-        obs, teacher = TEACHER_MODES[mode]
-        return f"PPO --obs {obs} --teacher {teacher}"
+        m = TEACHER_MODES[mode]
+        return (f"PPO --obs {m['obs']} --teacher {m['teacher']}"
+                + ("" if m["teacher_schedule"] == "linear" else f" --teacher-schedule {m['teacher_schedule']}")
+                + ("" if m["wrench_std"] else " --no-wrench-std"))
     return f"PPO --obs {mode}"
 
 
+def _train_kwargs(mode: str) -> dict:
+    """``train_policy`` keywords of a study mode (its obs mode, and the teacher settings of a teacher mode)."""
+    return dict(TEACHER_MODES.get(mode, {"obs": mode}))
+
+
 def _source_kwargs(obs: str, checkpoint: str) -> dict[str, str]:
-    obs = TEACHER_MODES.get(obs, (obs,))[0]
+    obs = _train_kwargs(obs)["obs"]
     return {"forecaster": checkpoint} if obs in ("fdn", "fused") and checkpoint != "default" else {}
 
 
@@ -181,12 +194,13 @@ def run_study(args: argparse.Namespace) -> None:
         if args.dry_run:
             continue
         t0 = time.perf_counter()
-        obs_mode, teacher = TEACHER_MODES.get(obs, (obs, None))
-        config = train_policy("ppo", obs_mode, args.steps, seed, run_dir, env_id=ENV_ID, env_kwargs=_env_kwargs(args),
-                              n_envs=args.n_envs,
-                              eval_freq=args.eval_freq, n_eval_episodes=args.eval_episodes, progress_bar=False,
-                              source_kwargs=_source_kwargs(obs, args.checkpoint), teacher=teacher,
-                              teacher_until=args.teacher_until)
+        kw = _train_kwargs(obs)
+        if "teacher" in kw:
+            kw["teacher_until"] = args.teacher_until
+        config = train_policy("ppo", kw.pop("obs"), args.steps, seed, run_dir, env_id=ENV_ID,
+                              env_kwargs=_env_kwargs(args), n_envs=args.n_envs, eval_freq=args.eval_freq,
+                              n_eval_episodes=args.eval_episodes, progress_bar=False,
+                              source_kwargs=_source_kwargs(obs, args.checkpoint), **kw)
         rows = evaluate_run(run_dir, episodes=args.episodes, seed=EVAL_SEED)
         done_s.append(time.perf_counter() - t0)
         stats = summarise(rows)
@@ -289,7 +303,7 @@ def seeds_to_resolve(proprio: list[float], sensor: list[float], other: list[floa
 
 
 #: sensorless observation modes whose gap closure the report gives (the issue's target is on ``fdn``)
-SENSORLESS = ("fdn", "fdn_teacher", "fused", "observer", "delayed")
+SENSORLESS = ("fdn", *TEACHER_MODES, "fused", "observer", "delayed")
 
 
 def report(args: argparse.Namespace) -> None:
@@ -362,13 +376,16 @@ def report(args: argparse.Namespace) -> None:
             ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             target = {"fdn": " (target ≥ 70 %)",
                       "fdn_teacher": " (target ≥ 70 %; the sensor serves a share of the training episodes that falls "
-                                     f"from 1 to 0 at {args.teacher_until:g} of the steps)"}.get(mode, "")
+                                     f"from 1 to 0 at {args.teacher_until:g} of the steps)",
+                      "fdn_handover": " (target ≥ 70 %; the sensor serves every training episode up to "
+                                      f"{args.teacher_until:g} of the steps, FDN every one after; no std in the "
+                                      "observation)"}.get(mode, "")
             lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}, 90 % bootstrap interval over the training "
                       f"seeds {100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; over every choice of one training seed per "
                       f"mode: median {100 * med:.0f} %, 10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %; "
                       f"seeds per mode for ±10 points (one standard error): {need:.0f}",
                       f"- RMS force error {mode} / sensor: {ratio:.2f}"
-                      + (" (target ≤ 1.3)" if mode in ("fdn", "fdn_teacher") else "")]
+                      + (" (target ≤ 1.3)" if mode in ("fdn", *TEACHER_MODES) else "")]
         sensor_seeds = [seed for seed in args.seeds if _run_done(out / "sensor" / f"seed{seed}")]
         for key, summaries in deployed.items():
             train, _, run = key.partition(":")
@@ -400,9 +417,11 @@ def main() -> None:
     parser.add_argument("--obs", nargs="+", default=["proprio", "sensor", "fdn", "delayed"],
                         choices=["proprio", "sensor", "fdn", "delayed", "fused", "observer", *TEACHER_MODES],
                         help="observation modes [proprio sensor fdn delayed]; fdn_teacher: --obs fdn trained with "
-                             "the sensor as a privileged teacher (policies.teacher_curriculum)")
+                             "the sensor as a privileged teacher (policies.teacher_curriculum); fdn_handover: the "
+                             "sensor alone until --teacher-until, then FDN, no wrench_std")
     parser.add_argument("--teacher-until", type=float, default=0.5,
-                        help="fdn_teacher: fraction of the steps at which the teacher's share reaches 0 [0.5]")
+                        help="fdn_teacher / fdn_handover: fraction of the steps at which the teacher's share reaches "
+                             "0 [0.5]")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per run [10]")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs per run [the YAML's n_envs]")
     parser.add_argument("--eval-freq", type=int, default=25_000,

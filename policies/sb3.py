@@ -6,8 +6,9 @@ A run directory holds everything needed to evaluate or resume it:
 =========================  ======================================================================================
 file                       content
 =========================  ======================================================================================
-``run.json``               algo, obs mode, env id and kwargs, steps, seed, the hyperparameters used, wall time,
-                           env steps/s
+``run.json``               algo, obs mode, env id and kwargs, steps, seed, the hyperparameters used, the teacher
+                           curriculum (teacher, until, schedule) and whether the policy sees ``wrench_std``, wall
+                           time, env steps/s
 ``model.zip``              the final SB3 model (``PPO.load`` / ``SAC.load``)
 ``vecnormalize.pkl``       the observation/reward normaliser (``VecNormalize.load``)
 ``best/best_model.zip``    the best model of the periodic evaluation (``EvalCallback``)
@@ -30,6 +31,8 @@ Deploy-time substitution (``fdn eval-policy DIR --source fdn``): a policy traine
 another with the same observation layout — e.g. trained in simulation on the privileged sensor, run without it on
 the FDN estimate. A policy trained on a deterministic source (``sensor``, ``delayed``: ``wrench_std`` always 0) is
 given ``wrench_std`` = 0 from the substitute too: it has never seen a std, and its normaliser would blow any up.
+A run trained with ``wrench_std=False`` (``--no-wrench-std``) gets ``wrench_std`` = 0 in training and in every
+evaluation, on its own source or another.
 
 Hyperparameters are RL-Zoo-style YAML files keyed by env id (``configs/policy/ppo.yaml``, ``sac.yaml``; the same
 files work with ``python -m rl_zoo3.train --conf-file``): ``n_envs``, ``n_timesteps``, ``policy``, ``normalize``
@@ -216,10 +219,12 @@ def make_vec_env(
     monitor_dir: str | Path | None = None,
     source_kwargs: dict[str, Any] | None = None,
     source: str | None = None,
+    wrench_std: bool = True,
 ) -> Any:
     """``n_envs`` Monitor-wrapped copies of ``env_id`` (seeds ``seed + i``) in a SubprocVecEnv (``vec_env="subproc"``,
     with more than one env) or a DummyVecEnv, with the wrench observation of ``obs`` added (:func:`wrap_wrench`;
-    ``source`` overrides the source it is built from)."""
+    ``source`` overrides the source it is built from; ``wrench_std=False`` holds the ``wrench_std`` key at 0, so a
+    policy never sees the source's uncertainty)."""
     from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -233,6 +238,8 @@ def make_vec_env(
                             vec_env_cls=cls, monitor_dir=None if monitor_dir is None else str(monitor_dir))
     if obs != "proprio":
         venv = wrap_wrench(venv, obs, env_id, env_kwargs, source_kwargs, source=source)
+        if not wrench_std:
+            venv = _zero_wrench_std(venv)
     return venv
 
 
@@ -257,6 +264,8 @@ class RunConfig:
     finished: bool = False
     teacher: str | None = None
     teacher_until: float = 0.0
+    teacher_schedule: str = "linear"
+    wrench_std: bool = True
 
 
 def load_run(run_dir: str | Path) -> RunConfig:
@@ -302,6 +311,8 @@ def train_policy(
     verbose: int = 0,
     teacher: str | None = None,
     teacher_until: float = 0.5,
+    teacher_schedule: str = "linear",
+    wrench_std: bool = True,
 ) -> RunConfig:
     """Train ``algo`` on ``env_id`` with observation mode ``obs`` for ``steps`` env steps; write the run to ``out``.
 
@@ -319,6 +330,10 @@ def train_policy(
             the episodes falling from 1 at the start to 0 at ``teacher_until`` of ``steps``
             (:mod:`policies.teacher_curriculum`); the evaluation envs, the saved policy and ``fdn eval-policy`` use
             ``obs`` alone.
+        teacher_schedule: "linear" (the share falls linearly to 0 at ``teacher_until``) or "step" (the teacher
+            serves every episode up to ``teacher_until``, the student every one after: a hard hand-over).
+        wrench_std: False holds the observation's ``wrench_std`` at 0 in training and in every later evaluation of
+            the run (the policy acts on the wrench mean alone, as a sensor-trained policy does).
 
     Returns:
         the :class:`RunConfig` written to ``run.json`` (with wall time and env steps/s).
@@ -345,11 +360,19 @@ def train_policy(
         if not 0.0 < float(teacher_until) <= 1.0:
             raise ValueError(f"train_policy: teacher_until must be a fraction of the steps in (0, 1], got "
                              f"{teacher_until!r}")
+        from policies.teacher_curriculum import SCHEDULES
+
+        if teacher_schedule not in SCHEDULES:
+            raise ValueError(f"train_policy: teacher_schedule must be one of {SCHEDULES}, got {teacher_schedule!r}")
+    if not wrench_std and obs == "proprio":
+        raise ValueError("train_policy: wrench_std=False needs a wrench obs mode (proprio has no wrench_std)")
     config = RunConfig(algo, obs, env_id, steps, int(seed), n_envs, vec_env, env_kwargs, dict(source_kwargs or {}),
                        raw, None if hyperparams_file is None else str(hyperparams_file), teacher=teacher,
-                       teacher_until=float(teacher_until) if teacher else 0.0)
+                       teacher_until=float(teacher_until) if teacher else 0.0,
+                       teacher_schedule=str(teacher_schedule) if teacher else "linear", wrench_std=bool(wrench_std))
     if teacher is None:
-        venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", source_kwargs)
+        venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", source_kwargs,
+                            wrench_std=wrench_std)
     else:
         from policies.pressure_signal import env_actuation_signal, source_defaults
 
@@ -358,8 +381,9 @@ def train_policy(
                                          **dict(source_kwargs or {})},
                       "teacher_kwargs": source_defaults(teacher, env_actuation_signal(env_kwargs))}
         venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", curriculum,
-                            source="curriculum")
-    eval_env = make_vec_env(env_id, obs, 1, EVAL_SEED_BASE + int(seed), env_kwargs, "dummy", None, source_kwargs)
+                            source="curriculum", wrench_std=wrench_std)
+    eval_env = make_vec_env(env_id, obs, 1, EVAL_SEED_BASE + int(seed), env_kwargs, "dummy", None, source_kwargs,
+                            wrench_std=wrench_std)
     if special["normalize"] is not None:
         norm = {"gamma": algo_kwargs.get("gamma", 0.99), **special["normalize"]}
         venv = VecNormalize(venv, **norm)
@@ -373,7 +397,8 @@ def train_policy(
 
         from policies.teacher_curriculum import TeacherShareSchedule, find_curriculum_source
 
-        callback = CallbackList([TeacherShareSchedule(find_curriculum_source(venv), steps, teacher_until), callback])
+        schedule = TeacherShareSchedule(find_curriculum_source(venv), steps, teacher_until, teacher_schedule)
+        callback = CallbackList([schedule, callback])
     tb = str(out / "tb") if _tensorboard_available() else None
     model = _algo_class(algo)(special["policy"], venv, seed=int(seed), tensorboard_log=tb, device="cpu",
                               verbose=verbose, **algo_kwargs)
@@ -426,10 +451,10 @@ def _load_eval_env(run_dir: Path, config: RunConfig, source: str | None = None,
 
     obs = source or config.obs
     # the run's source kwargs (e.g. its FDN checkpoint) only apply to its own source
+    # a run without the std channel, or one trained on a deterministic source and run on another, gets std 0
+    zero_std = not config.wrench_std or (source is not None and config.obs in DETERMINISTIC_SOURCES)
     venv = make_vec_env(config.env_id, obs, 1, EVAL_SEED_BASE, config.env_kwargs, "dummy", None,
-                        config.source_kwargs if source is None else dict(source_kwargs or {}))
-    if source is not None and config.obs in DETERMINISTIC_SOURCES:
-        venv = _zero_wrench_std(venv)
+                        config.source_kwargs if source is None else dict(source_kwargs or {}), wrench_std=not zero_std)
     norm_path = run_dir / "vecnormalize.pkl"
     if norm_path.is_file():
         venv = VecNormalize.load(str(norm_path), venv)

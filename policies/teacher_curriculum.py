@@ -12,8 +12,10 @@ evaluated and deployed on it.
 made of two: per stream and per episode (at each ``reset``) it serves the teacher's mean with probability
 ``teacher_share``, else the student's. The student's ``std`` is served in both cases, so the std channel keeps
 one distribution through the hand-over (a policy never sees which source it got). The share is set from outside
-(:class:`TeacherShareSchedule`, an SB3 callback: 1 at the start, linearly to 0 at ``until`` of the training
-steps, then 0). Draws are seeded: the same seed gives the same episode assignment.
+(:class:`TeacherShareSchedule`, an SB3 callback): 1 at the start, then either linearly to 0 at ``until`` of the
+training steps (``schedule="linear"``) or 1 until ``until`` and 0 after (``schedule="step"``: a hard hand-over,
+the teacher trains the policy alone for the first part). Draws are seeded: the same seed gives the same episode
+assignment.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 
 from policies._protocol import WrenchEstimate, make_source, stream_mask
 
-__all__ = ["TeacherCurriculumSource", "TeacherShareSchedule", "find_curriculum_source", "teacher_share_at"]
+__all__ = ["SCHEDULES", "TeacherCurriculumSource", "TeacherShareSchedule", "find_curriculum_source", "teacher_share_at"]
 
 
 class TeacherCurriculumSource:
@@ -109,24 +111,38 @@ def find_curriculum_source(venv: Any) -> TeacherCurriculumSource:
     raise ValueError("no TeacherCurriculumSource in this vectorised env (was it built with a teacher?)")
 
 
-def teacher_share_at(steps_done: int, total_steps: int, until: float) -> float:
-    """The teacher's share after ``steps_done`` of ``total_steps`` env steps: 1 at the start, linearly to 0 at
-    ``until · total_steps``, 0 after (``until`` = 0: no teacher)."""
+#: how the teacher's share falls: "linear" (1 → 0 over the first ``until`` of the steps) or "step" (1, then 0)
+SCHEDULES = ("linear", "step")
+
+
+def teacher_share_at(steps_done: int, total_steps: int, until: float, schedule: str = "linear") -> float:
+    """The teacher's share after ``steps_done`` of ``total_steps`` env steps: 1 at the start, then linearly to 0 at
+    ``until · total_steps`` (``schedule="linear"``) or 1 up to it (``"step"``); 0 after (``until`` = 0: no
+    teacher)."""
+    if schedule not in SCHEDULES:
+        raise ValueError(f"teacher_share_at: schedule must be one of {SCHEDULES}, got {schedule!r}")
     horizon = float(until) * float(total_steps)
-    return 0.0 if horizon <= 0 else max(0.0, 1.0 - float(steps_done) / horizon)
+    if horizon <= 0:
+        return 0.0
+    if schedule == "step":
+        return 1.0 if float(steps_done) < horizon else 0.0
+    return max(0.0, 1.0 - float(steps_done) / horizon)
 
 
-def TeacherShareSchedule(source: TeacherCurriculumSource, total_steps: int, until: float) -> Any:  # noqa: N802
+def TeacherShareSchedule(source: TeacherCurriculumSource, total_steps: int, until: float,  # noqa: N802
+                         schedule: str = "linear") -> Any:
     """SB3 callback setting ``source.teacher_share`` to :func:`teacher_share_at` after every step. Logged as
     ``curriculum/teacher_share``."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     if not 0.0 <= until <= 1.0:
         raise ValueError(f"TeacherShareSchedule: until must be a fraction of the training in [0, 1], got {until!r}")
+    if schedule not in SCHEDULES:
+        raise ValueError(f"TeacherShareSchedule: schedule must be one of {SCHEDULES}, got {schedule!r}")
 
     class _Schedule(BaseCallback):
         def _share(self) -> float:
-            return teacher_share_at(self.num_timesteps, total_steps, until)
+            return teacher_share_at(self.num_timesteps, total_steps, until, schedule)
 
         def _on_training_start(self) -> None:
             source.teacher_share = self._share()

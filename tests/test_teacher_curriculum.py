@@ -61,6 +61,10 @@ def test_share_schedule_and_bad_settings():
     """The share falls linearly from 1 to 0 at ``until`` of the steps and stays 0; bad values are refused."""
     assert [teacher_share_at(t, 1000, 0.5) for t in (0, 250, 500, 900)] == [1.0, 0.5, 0.0, 0.0]
     assert teacher_share_at(0, 1000, 0.0) == 0.0
+    # the hard hand-over: the teacher alone up to `until`, the student alone after
+    assert [teacher_share_at(t, 1000, 0.5, "step") for t in (0, 499, 500, 900)] == [1.0, 1.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match="schedule"):
+        teacher_share_at(0, 1000, 0.5, "cosine")
     with pytest.raises(ValueError, match="teacher_share"):
         TeacherCurriculumSource(1, (0.1,), student="none", teacher="sensor", teacher_share=1.5)
     with pytest.raises(ValueError, match="both 'sensor'"):
@@ -84,4 +88,41 @@ def test_train_policy_with_a_teacher_records_it_and_evaluates_on_the_student(tmp
     assert np.isfinite(rows[0]["return"])
     with pytest.raises(ValueError, match="teacher"):
         train_policy("ppo", "proprio", 128, 0, tmp_path / "bad", env_kwargs=SHORT_ENV, teacher="sensor",
+                     hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy", progress_bar=False)
+
+
+def test_a_hard_hand_over_without_the_std_channel_is_recorded_and_its_policy_never_sees_a_std(tmp_path):
+    """fdn train-policy --teacher sensor --teacher-schedule step --no-wrench-std: run.json says so, and the envs
+    built for the run (training, evaluation, a deploy on another source) hold wrench_std at 0 while the mean is
+    FDN's."""
+    from estimator.testing import tiny_fdn_checkpoint
+    from policies.sb3 import evaluate_run, load_run, make_vec_env, train_policy
+    from tests.test_sb3_policies import SHORT_ENV, _tiny_conf
+
+    kw = {"forecaster": str(tiny_fdn_checkpoint(tmp_path / "tiny", steps=5))}
+    config = train_policy("ppo", "fdn", 128, 0, tmp_path / "run", env_kwargs=SHORT_ENV,
+                          hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy", eval_freq=10**9,
+                          progress_bar=False, source_kwargs=kw, teacher="sensor", teacher_until=0.5,
+                          teacher_schedule="step", wrench_std=False)
+    again = load_run(tmp_path / "run")
+    assert (again.teacher_schedule, again.wrench_std) == ("step", False) == (config.teacher_schedule,
+                                                                             config.wrench_std)
+    venv = make_vec_env("fdn_env/ForceGrinding-v0", "fdn", 1, 0, SHORT_ENV, "dummy", source_kwargs=kw,
+                        wrench_std=False)
+    try:
+        obs = venv.reset()
+        for _ in range(40):
+            obs, _, _, _ = venv.step(np.zeros((1, *venv.action_space.shape), dtype=np.float32))
+            assert np.all(obs["wrench_std"] == 0.0)
+        assert np.any(obs["wrench_mean"] != 0.0)
+    finally:
+        venv.close()
+    rows = evaluate_run(tmp_path / "run", episodes=1, write=False)
+    assert np.isfinite(rows[0]["return"])
+    with pytest.raises(ValueError, match="schedule"):
+        train_policy("ppo", "fdn", 128, 0, tmp_path / "bad", env_kwargs=SHORT_ENV, teacher="sensor",
+                     teacher_schedule="cosine", hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy",
+                     progress_bar=False)
+    with pytest.raises(ValueError, match="wrench_std"):
+        train_policy("ppo", "proprio", 128, 0, tmp_path / "bad2", env_kwargs=SHORT_ENV, wrench_std=False,
                      hyperparams_file=_tiny_conf(tmp_path), vec_env="dummy", progress_bar=False)

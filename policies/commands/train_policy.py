@@ -4,14 +4,17 @@
                      [--env ID] [--env-kwargs JSON] [--source-kwargs JSON] [--conf-file YAML] [--n-envs N]
                      [--vec-env subproc|dummy]
                      [--eval-freq N] [--eval-episodes N] [--episodes N] [--no-progress]
-                     [--teacher sensor [--teacher-until 0.5]]
+                     [--teacher sensor [--teacher-until 0.5] [--teacher-schedule linear|step]] [--no-wrench-std]
 
 Hyperparameters come from the RL-Zoo-style YAML (default: the shipped configs/policy/<algo>.yaml, keyed by env
 id). Writes the model, the VecNormalize statistics, TensorBoard logs, Monitor files, the EvalCallback results and
 a learning-curve PNG into DIR, then (unless --episodes 0) the seeded evaluation table of fdn eval-policy
 (eval.md / eval.csv). ``--teacher sensor`` trains a sensorless policy (e.g. ``--obs fdn``) with a privileged-teacher
 curriculum: the training envs serve the sensor's wrench instead of the estimate in a share of the episodes that falls
-linearly from 1 to 0 at ``--teacher-until`` of the steps (policies.teacher_curriculum); evaluation is on --obs alone.
+linearly from 1 to 0 at ``--teacher-until`` of the steps (policies.teacher_curriculum; ``--teacher-schedule step``:
+the sensor serves every episode until then, the estimate every one after); evaluation is on --obs alone.
+``--no-wrench-std`` holds the observation's wrench_std at 0 in training and in every evaluation of the run: the
+policy acts on the wrench mean alone, as a sensor-trained policy does.
 """
 
 from __future__ import annotations
@@ -58,6 +61,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         help="privileged source served early in training instead of --obs's (e.g. sensor)")
     parser.add_argument("--teacher-until", type=float, default=0.5,
                         help="fraction of the steps at which the teacher's share reaches 0 (default: 0.5)")
+    parser.add_argument("--teacher-schedule", choices=("linear", "step"), default="linear",
+                        help="linear: the teacher's share falls from 1 to 0 at --teacher-until; step: 1 until then, "
+                             "0 after (default: linear)")
+    parser.add_argument("--no-wrench-std", action="store_true",
+                        help="hold wrench_std at 0: the policy sees the wrench mean only")
     parser.set_defaults(command="train-policy")
     return parser
 
@@ -82,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
                               n_envs=args.n_envs, vec_env=args.vec_env, eval_freq=args.eval_freq,
                               n_eval_episodes=args.eval_episodes, progress_bar=not args.no_progress,
                               source_kwargs=parsed["--source-kwargs"], teacher=args.teacher,
-                              teacher_until=args.teacher_until)
+                              teacher_until=args.teacher_until, teacher_schedule=args.teacher_schedule,
+                              wrench_std=not args.no_wrench_std)
     except (KeyError, ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"fdn train-policy: {exc}", file=sys.stderr)
         return 2
