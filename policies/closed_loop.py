@@ -393,10 +393,8 @@ def _rl_rows(cfg: ClosedLoopConfig) -> list[Row]:
 
 def _rl_episode(run_dir: Path, cfg: ClosedLoopConfig, session: str, seed: int, cache: dict) -> dict[str, Any]:
     """Metrics of one seeded episode of the SB3 run ``run_dir`` on ``session`` (cached eval env and model)."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
     from policies.force_eval import evaluate_episodes
-    from policies.sb3 import _algo_class, load_run, make_vec_env
+    from policies.sb3 import _algo_class, load_run, policy_vec_env
 
     key = (str(run_dir), session)
     if key not in cache:
@@ -410,12 +408,7 @@ def _rl_episode(run_dir: Path, cfg: ClosedLoopConfig, session: str, seed: int, c
         env_kwargs = {**config.env_kwargs, **_env_kwargs(cfg), "session": session}
         if cfg.episode_seconds is not None:
             env_kwargs["episode_seconds"] = float(cfg.episode_seconds)
-        venv = make_vec_env(config.env_id, config.obs, 1, seed, env_kwargs, "dummy", None, config.source_kwargs)
-        norm = run_dir / "vecnormalize.pkl"
-        if norm.is_file():
-            venv = VecNormalize.load(str(norm), venv)
-            venv.training = False
-            venv.norm_reward = False
+        venv = policy_vec_env(run_dir, seed, env_kwargs)  # the run's source, std convention and normaliser
         cache[key] = (venv, _algo_class(config.algo).load(str(run_dir / "model.zip"), device="cpu"))
     venv, model = cache[key]
     t0 = time.perf_counter()

@@ -70,6 +70,7 @@ __all__ = [
     "load_run",
     "make_vec_env",
     "plot_learning_curves",
+    "policy_vec_env",
     "train_policy",
     "wrap_wrench",
 ]
@@ -445,16 +446,22 @@ def _zero_std(obs: dict) -> dict:
     return obs
 
 
-def _load_eval_env(run_dir: Path, config: RunConfig, source: str | None = None,
-                   source_kwargs: dict[str, Any] | None = None) -> Any:
+def policy_vec_env(run_dir: str | Path, seed: int = EVAL_SEED_BASE, env_kwargs: dict[str, Any] | None = None,
+                   source: str | None = None, source_kwargs: dict[str, Any] | None = None) -> Any:
+    """A one-env DummyVecEnv that shows the policy of ``run_dir`` what it was trained on: the run's env (its
+    constructor kwargs, updated by ``env_kwargs``; env seed ``seed``), its wrench source (or ``source``, deploy-time
+    substitution, built with ``source_kwargs``), a zero ``wrench_std`` where the run never saw one (``wrench_std``
+    False, or a deterministic source run on another), and the run's frozen observation normaliser."""
     from stable_baselines3.common.vec_env import VecNormalize
 
+    run_dir = Path(run_dir)
+    config = load_run(run_dir)
     obs = source or config.obs
-    # the run's source kwargs (e.g. its FDN checkpoint) only apply to its own source
     # a run without the std channel, or one trained on a deterministic source and run on another, gets std 0
     zero_std = not config.wrench_std or (source is not None and config.obs in DETERMINISTIC_SOURCES)
-    venv = make_vec_env(config.env_id, obs, 1, EVAL_SEED_BASE, config.env_kwargs, "dummy", None,
-                        config.source_kwargs if source is None else dict(source_kwargs or {}), wrench_std=not zero_std)
+    venv = make_vec_env(config.env_id, obs, 1, seed, {**config.env_kwargs, **dict(env_kwargs or {})}, "dummy", None,
+                        config.source_kwargs if source is None else dict(source_kwargs or {}),
+                        wrench_std=not zero_std)
     norm_path = run_dir / "vecnormalize.pkl"
     if norm_path.is_file():
         venv = VecNormalize.load(str(norm_path), venv)
@@ -498,7 +505,7 @@ def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = EVAL_SEED_
     model_path = run_dir / ("best/best_model.zip" if best else "model.zip")
     if not model_path.is_file():
         raise FileNotFoundError(f"{model_path}: no saved model (did the training finish?)")
-    venv = _load_eval_env(run_dir, config, source, source_kwargs)
+    venv = policy_vec_env(run_dir, source=source, source_kwargs=source_kwargs)
     try:
         model = _algo_class(config.algo).load(str(model_path), device="cpu")
         rows = evaluate_episodes(venv, model, [seed + i for i in range(episodes)], deterministic=deterministic)

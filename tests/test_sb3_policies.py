@@ -135,14 +135,13 @@ def test_a_sensor_trained_policy_runs_on_another_source(tmp_path):
     observation layout it was trained on — the FDN's mean, and a zero wrench_std (the sensor never had one) — and
     the table goes to eval_on_fdn.*, leaving the run's own eval table alone; impossible substitutions are refused."""
     from estimator.testing import tiny_fdn_checkpoint
-    from policies.sb3 import _load_eval_env, eval_table_name
+    from policies.sb3 import eval_table_name, policy_vec_env
 
     out = tmp_path / "sensor"
     train_policy("ppo", "sensor", 128, 0, out, env_kwargs=SHORT_ENV, hyperparams_file=_tiny_conf(tmp_path),
                  vec_env="dummy", eval_freq=10**9, progress_bar=False)
     kw = {"forecaster": str(tiny_fdn_checkpoint(tmp_path / "tiny", steps=5))}
-    config = load_run(out)
-    own, swapped = _load_eval_env(out, config), _load_eval_env(out, config, "fdn", kw)
+    own, swapped = policy_vec_env(out), policy_vec_env(out, source="fdn", source_kwargs=kw)
     own.reset(), swapped.reset()
     action = np.zeros((1,) + own.action_space.shape, dtype=np.float32)
     for _ in range(60):  # past the 0.1 s offset window and the FDN's warm-up

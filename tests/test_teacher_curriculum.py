@@ -95,8 +95,10 @@ def test_a_hard_hand_over_without_the_std_channel_is_recorded_and_its_policy_nev
     """fdn train-policy --teacher sensor --teacher-schedule step --no-wrench-std: run.json says so, and the envs
     built for the run (training, evaluation, a deploy on another source) hold wrench_std at 0 while the mean is
     FDN's."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
     from estimator.testing import tiny_fdn_checkpoint
-    from policies.sb3 import evaluate_run, load_run, make_vec_env, train_policy
+    from policies.sb3 import evaluate_run, load_run, make_vec_env, policy_vec_env, train_policy
     from tests.test_sb3_policies import SHORT_ENV, _tiny_conf
 
     kw = {"forecaster": str(tiny_fdn_checkpoint(tmp_path / "tiny", steps=5))}
@@ -107,16 +109,19 @@ def test_a_hard_hand_over_without_the_std_channel_is_recorded_and_its_policy_nev
     again = load_run(tmp_path / "run")
     assert (again.teacher_schedule, again.wrench_std) == ("step", False) == (config.teacher_schedule,
                                                                              config.wrench_std)
-    venv = make_vec_env("fdn_env/ForceGrinding-v0", "fdn", 1, 0, SHORT_ENV, "dummy", source_kwargs=kw,
-                        wrench_std=False)
-    try:
-        obs = venv.reset()
-        for _ in range(40):
-            obs, _, _, _ = venv.step(np.zeros((1, *venv.action_space.shape), dtype=np.float32))
-            assert np.all(obs["wrench_std"] == 0.0)
-        assert np.any(obs["wrench_mean"] != 0.0)
-    finally:
-        venv.close()
+    training = make_vec_env("fdn_env/ForceGrinding-v0", "fdn", 1, 0, SHORT_ENV, "dummy", source_kwargs=kw,
+                            wrench_std=False)
+    for venv in (training, policy_vec_env(tmp_path / "run"), policy_vec_env(tmp_path / "run", source="sensor")):
+        try:  # the training env; the run's evaluation / closed-loop env; a deploy on the sensor
+            venv.reset()
+            for _ in range(40):
+                raw, _, _, _ = venv.step(np.zeros((1, *venv.action_space.shape), dtype=np.float32))
+                if isinstance(venv, VecNormalize):
+                    raw = venv.get_original_obs()
+                assert np.all(raw["wrench_std"] == 0.0)
+            assert np.any(raw["wrench_mean"] != 0.0)
+        finally:
+            venv.close()
     rows = evaluate_run(tmp_path / "run", episodes=1, write=False)
     assert np.isfinite(rows[0]["return"])
     with pytest.raises(ValueError, match="schedule"):
