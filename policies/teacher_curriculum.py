@@ -137,8 +137,7 @@ def TeacherShareSchedule(source: TeacherCurriculumSource, total_steps: int, unti
 
     if not 0.0 <= until <= 1.0:
         raise ValueError(f"TeacherShareSchedule: until must be a fraction of the training in [0, 1], got {until!r}")
-    if schedule not in SCHEDULES:
-        raise ValueError(f"TeacherShareSchedule: schedule must be one of {SCHEDULES}, got {schedule!r}")
+    teacher_share_at(0, total_steps, until, schedule)  # refuses an unknown schedule before training starts
 
     class _Schedule(BaseCallback):
         def _share(self) -> float:

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-import policies.teacher_curriculum as tc
 from policies.sb3 import train_policy
 
 STUDY = Path("results/rl_study")
@@ -43,28 +42,11 @@ def main() -> None:
     out = Path(args.out) / ("" if args.variant == "sensor_mean_fdn_std" else args.variant) / f"seed{args.seed}"
     if not (out / "run.json").is_file():
         if args.variant == "sensor_mean_fdn_std":
-            tc.teacher_share_at = lambda *a: 1.0  # hold the teacher: every episode gets the sensor's mean
+            # hold the teacher: a step schedule at 1.0 gives every episode the sensor's mean
             train_policy("ppo", "fdn", args.steps, args.seed, out, teacher="sensor", teacher_until=1.0,
-                         progress_bar=False)
-        else:
-            import estimator.sources as sources
-
-            fdn = sources._REGISTRY["fdn"]
-
-            def fdn_zero_std(**kw):  # this process only: FDN's mean, valid and warm flags, std 0
-                src = fdn(**kw)
-                update = src.update
-
-                def zero_std_update(*a, **k):
-                    est = update(*a, **k)
-                    return sources.WrenchEstimate(mean=est.mean, std=np.zeros_like(est.std), valid=est.valid,
-                                                  warm=est.warm)
-
-                src.update = zero_std_update
-                return src
-
-            sources._REGISTRY["fdn"] = fdn_zero_std
-            train_policy("ppo", "fdn", args.steps, args.seed, out, progress_bar=False)
+                         teacher_schedule="step", progress_bar=False)
+        else:  # FDN's mean, valid and warm flags; wrench_std held at 0 (train-policy --no-wrench-std)
+            train_policy("ppo", "fdn", args.steps, args.seed, out, progress_bar=False, wrench_std=False)
     print(f"training return per {WINDOW // 1000}k-step window (steps {WINDOW // 1000}k ... {args.steps // 1000}k)")
     print(f"  {args.variant}, seed {args.seed}: {np.round(windows(out, args.steps), 0).tolist()}")
     for mode in ("sensor", "proprio", "fdn"):

@@ -29,6 +29,7 @@ from estimator.commands import cli_description, count_noun
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``train-policy`` sub-parser."""
     from policies.sb3 import ALGOS, DEFAULT_ENV_ID, OBS_MODES
+    from policies.teacher_curriculum import SCHEDULES
 
     parser = subparsers.add_parser(
         "train-policy",
@@ -61,7 +62,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         help="privileged source served early in training instead of --obs's (e.g. sensor)")
     parser.add_argument("--teacher-until", type=float, default=0.5,
                         help="fraction of the steps at which the teacher's share reaches 0 (default: 0.5)")
-    parser.add_argument("--teacher-schedule", choices=("linear", "step"), default="linear",
+    parser.add_argument("--teacher-schedule", choices=SCHEDULES, default="linear",
                         help="linear: the teacher's share falls from 1 to 0 at --teacher-until; step: 1 until then, "
                              "0 after (default: linear)")
     parser.add_argument("--no-wrench-std", action="store_true",
