@@ -72,28 +72,39 @@ def _read_rows(path: Path) -> list[dict[str, float]]:
 
 
 #: study modes that are an obs mode trained with a privileged teacher: ``train_policy`` keywords of each.
-#: fdn_teacher: the sensor's share falls linearly to 0 at --teacher-until, the policy sees FDN's std throughout;
-#: fdn_handover: the sensor serves every episode until --teacher-until, FDN every one after, and the policy never
-#: sees a std (the sensor-trained policies run on FDN with a zero std, the deploy row)
+#: fdn_teacher: the sensor's share falls linearly to 0 at half the steps, the policy sees FDN's std throughout;
+#: fdn_handover: the sensor serves every episode until half the steps, FDN every one after, and the policy never
+#: sees a std (the sensor-trained policies run on FDN with a zero std, the deploy row);
+#: fdn_finetune: the sensor serves every episode until 0.9 of the steps (the sensor run, std channel included), FDN
+#: the last tenth: a sensor-trained policy fine-tuned on the estimate it is deployed on
 TEACHER_MODES = {
-    "fdn_teacher": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "linear", "wrench_std": True},
-    "fdn_handover": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "wrench_std": False},
+    "fdn_teacher": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "linear", "teacher_until": 0.5,
+                    "wrench_std": True},
+    "fdn_handover": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "teacher_until": 0.5,
+                     "wrench_std": False},
+    "fdn_finetune": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "teacher_until": 0.9,
+                     "wrench_std": True},
 }
 
 
-def _label(mode: str) -> str:
-    """The table's name of a study mode."""
+def _label(mode: str, teacher_until: float | None = None) -> str:
+    """The table's name of a study mode (a teacher mode handing over at ``teacher_until`` when given)."""
     if mode in TEACHER_MODES:
-        m = TEACHER_MODES[mode]
+        m = _train_kwargs(mode, teacher_until)
         return (f"PPO --obs {m['obs']} --teacher {m['teacher']}"
                 + ("" if m["teacher_schedule"] == "linear" else f" --teacher-schedule {m['teacher_schedule']}")
+                + ("" if m["teacher_until"] == 0.5 else f" --teacher-until {m['teacher_until']:g}")
                 + ("" if m["wrench_std"] else " --no-wrench-std"))
     return f"PPO --obs {mode}"
 
 
-def _train_kwargs(mode: str) -> dict:
-    """``train_policy`` keywords of a study mode (its obs mode, and the teacher settings of a teacher mode)."""
-    return dict(TEACHER_MODES.get(mode, {"obs": mode}))
+def _train_kwargs(mode: str, teacher_until: float | None = None) -> dict:
+    """``train_policy`` keywords of a study mode (its obs mode, and the teacher settings of a teacher mode, with
+    ``teacher_until`` in place of the mode's own hand-over when given)."""
+    kw = dict(TEACHER_MODES.get(mode, {"obs": mode}))
+    if "teacher" in kw and teacher_until is not None:
+        kw["teacher_until"] = float(teacher_until)
+    return kw
 
 
 def _source_kwargs(obs: str, checkpoint: str) -> dict[str, str]:
@@ -172,9 +183,10 @@ def run_study(args: argparse.Namespace) -> None:
             if env_actuation_signal(recorded.get("env_kwargs")) != args.actuation_signal:
                 raise SystemExit(f"{path}: that run used another actuation signal than --actuation-signal "
                                  f"{args.actuation_signal}; use another --out")
-            if obs in TEACHER_MODES and recorded.get("teacher_until") != args.teacher_until:
+            until = _train_kwargs(obs, args.teacher_until).get("teacher_until")
+            if obs in TEACHER_MODES and recorded.get("teacher_until") != until:
                 raise SystemExit(f"{path}: that run's teacher handed over at {recorded.get('teacher_until')} of the "
-                                 f"steps, not --teacher-until {args.teacher_until}; use another --out")
+                                 f"steps, not at {until}; use another --out")
     pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]
     if args.reevaluate:  # finished runs evaluated on fewer episodes than asked: evaluate again, train nothing
         for obs, seed in runs:
@@ -194,9 +206,7 @@ def run_study(args: argparse.Namespace) -> None:
         if args.dry_run:
             continue
         t0 = time.perf_counter()
-        kw = _train_kwargs(obs)
-        if "teacher" in kw:
-            kw["teacher_until"] = args.teacher_until
+        kw = _train_kwargs(obs, args.teacher_until)
         config = train_policy("ppo", kw.pop("obs"), args.steps, seed, run_dir, env_id=ENV_ID,
                               env_kwargs=_env_kwargs(args), n_envs=args.n_envs, eval_freq=args.eval_freq,
                               n_eval_episodes=args.eval_episodes, progress_bar=False,
@@ -334,7 +344,7 @@ def report(args: argparse.Namespace) -> None:
     table = []
     for obs, summaries in list(per_mode.items()) + list(deployed.items()):
         train, _, run = obs.partition(":")
-        name = f"PPO --obs {train}, run on {run}" if run else _label(obs)
+        name = f"PPO --obs {train}, run on {run}" if run else _label(obs, args.teacher_until)
         row: dict[str, float | str] = {"policy": name, "seeds": len(summaries)}
         for col in REPORT_COLUMNS:
             values = np.array([s[f"{col}_mean"] for s in summaries])
@@ -361,7 +371,7 @@ def report(args: argparse.Namespace) -> None:
         lines.append(f"| {r['policy']} | {r['seeds'] or '–'} | " + " | ".join(cells) + " |")
     lines += ["", "return: higher is better; force errors (true normal force − set-point, in contact) and time over "
               "the force limit: lower is better; removed volume: material removed (cm³)."]
-    name = {m: _label(m) for m in ("proprio", "sensor") + SENSORLESS}
+    name = {m: _label(m, args.teacher_until) for m in ("proprio", "sensor") + SENSORLESS}
     if name["proprio"] in by and name["sensor"] in by:
         rp, rs = (float(by[name[m]]["return_mean"]) for m in ("proprio", "sensor"))
         gap = rs - rp
@@ -374,12 +384,14 @@ def report(args: argparse.Namespace) -> None:
             med, lo, hi = gap_closure_spread(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             need = seeds_to_resolve(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
+            until = _train_kwargs(mode, args.teacher_until).get("teacher_until", 0.0)
             target = {"fdn": " (target ≥ 70 %)",
                       "fdn_teacher": " (target ≥ 70 %; the sensor serves a share of the training episodes that falls "
-                                     f"from 1 to 0 at {args.teacher_until:g} of the steps)",
+                                     f"from 1 to 0 at {until:g} of the steps)",
                       "fdn_handover": " (target ≥ 70 %; the sensor serves every training episode up to "
-                                      f"{args.teacher_until:g} of the steps, FDN every one after; no std in the "
-                                      "observation)"}.get(mode, "")
+                                      f"{until:g} of the steps, FDN every one after; no std in the observation)",
+                      "fdn_finetune": " (target ≥ 70 %; the sensor serves every training episode up to "
+                                      f"{until:g} of the steps, FDN every one after)"}.get(mode, "")
             lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}, 90 % bootstrap interval over the training "
                       f"seeds {100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; over every choice of one training seed per "
                       f"mode: median {100 * med:.0f} %, 10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %; "
@@ -418,10 +430,11 @@ def main() -> None:
                         choices=["proprio", "sensor", "fdn", "delayed", "fused", "observer", *TEACHER_MODES],
                         help="observation modes [proprio sensor fdn delayed]; fdn_teacher: --obs fdn trained with "
                              "the sensor as a privileged teacher (policies.teacher_curriculum); fdn_handover: the "
-                             "sensor alone until --teacher-until, then FDN, no wrench_std")
-    parser.add_argument("--teacher-until", type=float, default=0.5,
-                        help="fdn_teacher / fdn_handover: fraction of the steps at which the teacher's share reaches "
-                             "0 [0.5]")
+                             "sensor alone until half the steps, then FDN, no wrench_std; fdn_finetune: the sensor "
+                             "alone until 0.9 of the steps, then FDN")
+    parser.add_argument("--teacher-until", type=float, default=None,
+                        help="teacher modes: fraction of the steps at which the teacher's share reaches 0 [each "
+                             "mode's own: 0.5, fdn_finetune 0.9]")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per run [10]")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs per run [the YAML's n_envs]")
     parser.add_argument("--eval-freq", type=int, default=25_000,
