@@ -236,6 +236,32 @@ def test_rl_study_refuses_to_resume_runs_made_with_another_pressure_signal(tmp_p
     assert ok.returncode == 0, ok.stderr
 
 
+def test_rl_study_teacher_modes_resume_only_at_their_own_hand_over(tmp_path: Path) -> None:
+    """Each teacher mode hands over at its own fraction of the steps (fdn_finetune at 0.9, the others at 0.5), and
+    the table names a hand-over other than 0.5; a run recorded with another hand-over stops the study, naming the
+    run and both fractions, unless ``--teacher-until`` asks for the recorded one."""
+    import subprocess
+    import sys
+
+    mod = _rl_study_module()
+    assert {m: mod._train_kwargs(m)["teacher_until"] for m in mod.TEACHER_MODES} == {
+        "fdn_teacher": 0.5, "fdn_handover": 0.5, "fdn_finetune": 0.9}
+    assert mod._train_kwargs("fdn_finetune", 0.7)["teacher_until"] == 0.7 and "teacher" not in mod._train_kwargs("fdn")
+    assert mod._label("fdn_finetune").endswith("--teacher-schedule step --teacher-until 0.9")
+    assert mod._label("fdn_handover").endswith("--teacher-schedule step --no-wrench-std")
+    run = tmp_path / "study" / "fdn_finetune" / "seed0"
+    run.mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"obs": "fdn", "env_kwargs": {}, "teacher_until": 0.5,
+                                              "finished": False}))
+    script = Path(__file__).parents[1] / "benchmarks" / "bench_rl_study.py"
+    base = [sys.executable, str(script), "--out", str(tmp_path / "study"), "--obs", "fdn_finetune", "--seeds", "0",
+            "--dry-run"]
+    bad = subprocess.run(base, capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "seed0" in bad.stderr and "0.5" in bad.stderr and "0.9" in bad.stderr
+    ok = subprocess.run(base + ["--teacher-until", "0.5"], capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stderr
+
+
 def _rl_study_module():
     import importlib.util
 
