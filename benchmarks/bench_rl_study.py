@@ -75,15 +75,15 @@ def _read_rows(path: Path) -> list[dict[str, float]]:
 #: fdn_teacher: the sensor's share falls linearly to 0 at half the steps, the policy sees FDN's std throughout;
 #: fdn_handover: the sensor serves every episode until half the steps, FDN every one after, and the policy never
 #: sees a std (the sensor-trained policies run on FDN with a zero std, the deploy row);
-#: fdn_finetune: the sensor serves every episode until 0.9 of the steps (the sensor run, std channel included), FDN
-#: the last tenth: a sensor-trained policy fine-tuned on the estimate it is deployed on
+#: fdn_finetune: the same hand-over at 0.9 of the steps: a (zero-std) sensor-trained policy fine-tuned for the last
+#: tenth on the estimate it is deployed on
 TEACHER_MODES = {
     "fdn_teacher": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "linear", "teacher_until": 0.5,
                     "wrench_std": True},
     "fdn_handover": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "teacher_until": 0.5,
                      "wrench_std": False},
     "fdn_finetune": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "teacher_until": 0.9,
-                     "wrench_std": True},
+                     "wrench_std": False},
 }
 
 
@@ -391,7 +391,8 @@ def report(args: argparse.Namespace) -> None:
                       "fdn_handover": " (target ≥ 70 %; the sensor serves every training episode up to "
                                       f"{until:g} of the steps, FDN every one after; no std in the observation)",
                       "fdn_finetune": " (target ≥ 70 %; the sensor serves every training episode up to "
-                                      f"{until:g} of the steps, FDN every one after)"}.get(mode, "")
+                                      f"{until:g} of the steps, FDN every one after; no std in the observation)"
+                      }.get(mode, "")
             lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}, 90 % bootstrap interval over the training "
                       f"seeds {100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; over every choice of one training seed per "
                       f"mode: median {100 * med:.0f} %, 10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %; "
@@ -430,8 +431,8 @@ def main() -> None:
                         choices=["proprio", "sensor", "fdn", "delayed", "fused", "observer", *TEACHER_MODES],
                         help="observation modes [proprio sensor fdn delayed]; fdn_teacher: --obs fdn trained with "
                              "the sensor as a privileged teacher (policies.teacher_curriculum); fdn_handover: the "
-                             "sensor alone until half the steps, then FDN, no wrench_std; fdn_finetune: the sensor "
-                             "alone until 0.9 of the steps, then FDN")
+                             "sensor alone until half the steps, then FDN, no wrench_std; fdn_finetune: the same "
+                             "hand-over at 0.9 of the steps")
     parser.add_argument("--teacher-until", type=float, default=None,
                         help="teacher modes: fraction of the steps at which the teacher's share reaches 0 [each "
                              "mode's own: 0.5, fdn_finetune 0.9]")

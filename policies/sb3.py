@@ -380,7 +380,8 @@ def train_policy(
         curriculum = {"student": obs, "teacher": teacher, "seed": int(seed),
                       "student_kwargs": {**source_defaults(obs, env_actuation_signal(env_kwargs)),
                                          **dict(source_kwargs or {})},
-                      "teacher_kwargs": source_defaults(teacher, env_actuation_signal(env_kwargs))}
+                      "teacher_kwargs": source_defaults(teacher, env_actuation_signal(env_kwargs)),
+                      "student_std": bool(wrench_std)}  # no std channel: the student skips the teacher's episodes
         venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", curriculum,
                             source="curriculum", wrench_std=wrench_std)
     eval_env = make_vec_env(env_id, obs, 1, EVAL_SEED_BASE + int(seed), env_kwargs, "dummy", None, source_kwargs,

@@ -11,7 +11,10 @@ evaluated and deployed on it.
 :class:`TeacherCurriculumSource` is one :class:`estimator.sources.WrenchSource` (the protocol every consumer uses)
 made of two: per stream and per episode (at each ``reset``) it serves the teacher's mean with probability
 ``teacher_share``, else the student's. The student's ``std`` is served in both cases, so the std channel keeps
-one distribution through the hand-over (a policy never sees which source it got). The share is set from outside
+one distribution through the hand-over (a policy never sees which source it got) — unless ``student_std`` is
+False (a policy trained without the std channel, ``train_policy(wrench_std=False)``): the teacher's episodes then
+get the teacher's std, and the student does no work in them (its forecasts would be discarded; a stream's next
+episode starts from its ``reset``), which makes the teacher phase of a hard hand-over run at the teacher's speed. The share is set from outside
 (:class:`TeacherShareSchedule`, an SB3 callback): 1 at the start, then either linearly to 0 at ``until`` of the
 training steps (``schedule="linear"``) or 1 until ``until`` and 0 after (``schedule="step"``: a hard hand-over,
 the teacher trains the policy alone for the first part). Draws are seeded: the same seed gives the same episode
@@ -41,13 +44,16 @@ class TeacherCurriculumSource:
         seed: seed of the per-episode draws [0].
         static_s: offset window of both sources, s (None: their defaults).
         student_kwargs, teacher_kwargs: extra keyword arguments of each source (e.g. ``{"forecaster": DIR}``).
+        student_std: serve the student's std in the teacher's episodes too [True]; False: the teacher's, and the
+            student skips the teacher's episodes (module docstring).
     """
 
     privileged = True  # the teacher reads the F/T measurement
 
     def __init__(self, n_streams: int = 1, horizons_s: Sequence[float] = (0.1,), student: str = "fdn",
                  teacher: str = "sensor", teacher_share: float = 1.0, seed: int = 0, static_s: float | None = None,
-                 student_kwargs: dict[str, Any] | None = None, teacher_kwargs: dict[str, Any] | None = None) -> None:
+                 student_kwargs: dict[str, Any] | None = None, teacher_kwargs: dict[str, Any] | None = None,
+                 student_std: bool = True) -> None:
         if student == teacher:
             raise ValueError(f"TeacherCurriculumSource: student and teacher are both {student!r}")
         common = {"n_streams": int(n_streams), "horizons_s": tuple(horizons_s)}
@@ -58,6 +64,7 @@ class TeacherCurriculumSource:
         self.n_streams = int(self.student.n_streams)
         self.horizons_s = tuple(self.student.horizons_s)
         self.teacher_share = float(teacher_share)
+        self.student_std = bool(student_std)
         self._rng = np.random.default_rng(seed)
         self.use_teacher = np.zeros(self.n_streams, dtype=bool)
         self._draw(np.ones(self.n_streams, dtype=bool))
@@ -91,11 +98,21 @@ class TeacherCurriculumSource:
     def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None,
                stream_ids: Any = None) -> WrenchEstimate:
         """Both sources consume the sample (so either is warm when it is drawn); each stream gets its drawn source's
-        mean, valid and warm flags, and always the student's std."""
-        s = self.student.update(q, u, measurement, stream_ids=stream_ids)
-        t = self.teacher.update(q, u, measurement, stream_ids=stream_ids)
+        mean, valid and warm flags, and the student's std (``student_std`` False: its drawn source's std, and the
+        student consumes only the rows of its own episodes)."""
         pick = self.use_teacher
-        return WrenchEstimate(mean=np.where(pick[:, None, None], t.mean, s.mean), std=np.array(s.std, copy=True),
+        t = self.teacher.update(q, u, measurement, stream_ids=stream_ids)
+        if self.student_std:
+            s = self.student.update(q, u, measurement, stream_ids=stream_ids)
+            std = np.array(s.std, copy=True)
+        else:
+            mine = stream_mask(stream_ids, self.n_streams, "TeacherCurriculumSource.update") & ~pick
+            if not mine.any():  # every selected stream is the teacher's: nothing of the student's would be served
+                return WrenchEstimate(mean=np.array(t.mean, copy=True), std=np.array(t.std, copy=True),
+                                      valid=np.array(t.valid, copy=True), warm=np.array(t.warm, copy=True))
+            s = self.student.update(q, u, measurement, stream_ids=mine)
+            std = np.where(pick[:, None, None], t.std, s.std)
+        return WrenchEstimate(mean=np.where(pick[:, None, None], t.mean, s.mean), std=std,
                               valid=np.where(pick, t.valid, s.valid), warm=np.where(pick, t.warm, s.warm))
 
 

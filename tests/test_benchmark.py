@@ -247,7 +247,7 @@ def test_rl_study_teacher_modes_resume_only_at_their_own_hand_over(tmp_path: Pat
     assert {m: mod._train_kwargs(m)["teacher_until"] for m in mod.TEACHER_MODES} == {
         "fdn_teacher": 0.5, "fdn_handover": 0.5, "fdn_finetune": 0.9}
     assert mod._train_kwargs("fdn_finetune", 0.7)["teacher_until"] == 0.7 and "teacher" not in mod._train_kwargs("fdn")
-    assert mod._label("fdn_finetune").endswith("--teacher-schedule step --teacher-until 0.9")
+    assert mod._label("fdn_finetune").endswith("--teacher-schedule step --teacher-until 0.9 --no-wrench-std")
     assert mod._label("fdn_handover").endswith("--teacher-schedule step --no-wrench-std")
     run = tmp_path / "study" / "fdn_finetune" / "seed0"
     run.mkdir(parents=True)

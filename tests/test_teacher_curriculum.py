@@ -41,6 +41,36 @@ def test_each_episode_gets_the_drawn_source_and_always_the_students_std():
     np.testing.assert_array_equal(est.std[0], est.std[1])
 
 
+def test_without_the_std_channel_the_student_skips_the_teachers_episodes_and_serves_the_same_observation():
+    """``student_std=False`` (a policy trained without ``wrench_std``): in the teacher's episodes the student makes no
+    forecast and the std is the teacher's; the mean, valid and warm flags are those of the curriculum that feeds the
+    student every sample, and after a hand-over (reset at share 0) the student's episode is the same in both (to
+    float32 rounding: the student's forecast batch then holds only its own streams)."""
+    def run(student_std: bool):
+        rng = np.random.default_rng(5)
+        src = TeacherCurriculumSource(2, (0.1,), student="fdn", teacher="sensor", teacher_share=1.0,
+                                      static_s=0.2, student_std=student_std)
+        teacher_phase, _ = _feed(src, 2, 130, rng)
+        forecasts = src.student.estimator.n_forecasts
+        src.teacher_share = 0.0
+        src.reset([0])  # stream 0 hands over, stream 1 finishes its teacher episode
+        student_phase, _ = _feed(src, 2, 130, rng)
+        return teacher_phase, forecasts, student_phase
+
+    (t_on, n_on, s_on), (t_off, n_off, s_off) = run(True), run(False)
+    assert n_on > 0 and n_off == 0
+    np.testing.assert_array_equal(t_on.mean, t_off.mean)
+    np.testing.assert_allclose(s_on.mean, s_off.mean, rtol=1e-4)
+    for a, b in ((t_on, t_off), (s_on, s_off)):
+        np.testing.assert_array_equal(a.valid, b.valid)
+        np.testing.assert_array_equal(a.warm, b.warm)
+    assert t_off.valid.all() and s_off.valid[0]  # the student (FDN) is warm and valid in its own episode
+    np.testing.assert_array_equal(t_off.std, np.zeros((2, 1, 6)))  # the sensor's std once its offset window is over
+    np.testing.assert_allclose(s_off.std[0], s_on.std[0], rtol=1e-4)  # the student's own episode: its std
+    np.testing.assert_array_equal(s_off.std[1], 0.0)
+    assert np.all(s_on.std[1] > 0.0)  # student_std=True: FDN's std in the teacher's episode too
+
+
 def test_the_draws_follow_the_share_and_the_seed():
     """Over many resets the served share matches teacher_share; the same seed gives the same assignment."""
     def assignments(seed: int) -> np.ndarray:
