@@ -16,10 +16,10 @@ False (a policy trained without the std channel, ``train_policy(wrench_std=False
 get the teacher's std, and the student does no work in them (its forecasts would be discarded; a stream's next
 episode starts from its ``reset``), which makes the teacher phase of a hard hand-over run at the teacher's speed.
 
-The share is set from outside (:class:`TeacherShareSchedule`, an SB3 callback): 1 at the start, then either linearly to 0 at ``until`` of the
-training steps (``schedule="linear"``) or 1 until ``until`` and 0 after (``schedule="step"``: a hard hand-over,
-the teacher trains the policy alone for the first part). Draws are seeded: the same seed gives the same episode
-assignment.
+The share is set from outside (:class:`TeacherShareSchedule`, an SB3 callback): 1 at the start, then either linearly
+to 0 at ``until`` of the training steps (``schedule="linear"``) or 1 until ``until`` and 0 after
+(``schedule="step"``: a hard hand-over, the teacher trains the policy alone for the first part). Draws are seeded:
+the same seed gives the same episode assignment.
 """
 
 from __future__ import annotations
