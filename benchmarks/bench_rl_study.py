@@ -86,6 +86,10 @@ TEACHER_MODES = {
                      "wrench_std": False},
 }
 
+#: control modes: an obs mode trained with other ``train_policy`` keywords, to tell what a setting is worth;
+#: sensor_nostd: the sensor with ``wrench_std`` held at 0 (the teacher phase of fdn_handover / fdn_finetune)
+CONTROL_MODES = {"sensor_nostd": {"obs": "sensor", "wrench_std": False}}
+
 
 def _label(mode: str, teacher_until: float | None = None) -> str:
     """The table's name of a study mode (a teacher mode handing over at ``teacher_until`` when given)."""
@@ -95,13 +99,15 @@ def _label(mode: str, teacher_until: float | None = None) -> str:
                 + ("" if m["teacher_schedule"] == "linear" else f" --teacher-schedule {m['teacher_schedule']}")
                 + ("" if m["teacher_until"] == 0.5 else f" --teacher-until {m['teacher_until']:g}")
                 + ("" if m["wrench_std"] else " --no-wrench-std"))
+    if mode in CONTROL_MODES:
+        return f"PPO --obs {CONTROL_MODES[mode]['obs']} --no-wrench-std"
     return f"PPO --obs {mode}"
 
 
 def _train_kwargs(mode: str, teacher_until: float | None = None) -> dict:
     """``train_policy`` keywords of a study mode (its obs mode, and the teacher settings of a teacher mode, with
     ``teacher_until`` in place of the mode's own hand-over when given)."""
-    kw = dict(TEACHER_MODES.get(mode, {"obs": mode}))
+    kw = dict(TEACHER_MODES.get(mode) or CONTROL_MODES.get(mode) or {"obs": mode})
     if "teacher" in kw and teacher_until is not None:
         kw["teacher_until"] = float(teacher_until)
     return kw
@@ -127,7 +133,7 @@ def _deploy_pairs(args: argparse.Namespace) -> list[tuple[str, str]]:
     modes = tuple(m for m in OBS_MODES if m != "proprio")
     for item in getattr(args, "deploy", None) or []:
         train, sep, run = item.partition(":")
-        if not sep or train not in modes or run not in modes or train == run:
+        if not sep or train not in modes + tuple(CONTROL_MODES) or run not in modes or train == run:
             raise SystemExit(f"--deploy {item!r}: expected TRAIN:RUN with two different wrench modes of {modes}, "
                              "e.g. sensor:fdn")
         if train not in args.obs:
@@ -344,7 +350,7 @@ def report(args: argparse.Namespace) -> None:
     table = []
     for obs, summaries in list(per_mode.items()) + list(deployed.items()):
         train, _, run = obs.partition(":")
-        name = f"PPO --obs {train}, run on {run}" if run else _label(obs, args.teacher_until)
+        name = f"{_label(train, args.teacher_until)}, run on {run}" if run else _label(obs, args.teacher_until)
         row: dict[str, float | str] = {"policy": name, "seeds": len(summaries)}
         for col in REPORT_COLUMNS:
             values = np.array([s[f"{col}_mean"] for s in summaries])
@@ -371,13 +377,13 @@ def report(args: argparse.Namespace) -> None:
         lines.append(f"| {r['policy']} | {r['seeds'] or '–'} | " + " | ".join(cells) + " |")
     lines += ["", "return: higher is better; force errors (true normal force − set-point, in contact) and time over "
               "the force limit: lower is better; removed volume: material removed (cm³)."]
-    name = {m: _label(m, args.teacher_until) for m in ("proprio", "sensor") + SENSORLESS}
+    name = {m: _label(m, args.teacher_until) for m in ("proprio", "sensor") + SENSORLESS + tuple(CONTROL_MODES)}
     if name["proprio"] in by and name["sensor"] in by:
         rp, rs = (float(by[name[m]]["return_mean"]) for m in ("proprio", "sensor"))
         gap = rs - rp
         lines += ["", f"- return gap proprio → sensor: {gap:.1f}"]
         per_seed = {m: [run["return_mean"] for run in per_mode[m]] for m in per_mode}
-        for mode in (m for m in SENSORLESS if name[m] in by):
+        for mode in (m for m in SENSORLESS + tuple(CONTROL_MODES) if name[m] in by):
             closed = (float(by[name[mode]]["return_mean"]) - rp) / gap if gap != 0 else float("nan")
             ratio = (float(by[name[mode]]["rms_force_error_N_mean"])
                      / float(by[name["sensor"]]["rms_force_error_N_mean"]))
@@ -391,7 +397,8 @@ def report(args: argparse.Namespace) -> None:
                       "fdn_handover": " (target ≥ 70 %; the sensor serves every training episode up to "
                                       f"{until:g} of the steps, FDN every one after; no std in the observation)",
                       "fdn_finetune": " (target ≥ 70 %; the sensor serves every training episode up to "
-                                      f"{until:g} of the steps, FDN every one after; no std in the observation)"
+                                      f"{until:g} of the steps, FDN every one after; no std in the observation)",
+                      "sensor_nostd": " (a control, not a target: the sensor with wrench_std held at 0)",
                       }.get(mode, "")
             lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}, 90 % bootstrap interval over the training "
                       f"seeds {100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; over every choice of one training seed per "
@@ -428,11 +435,13 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300_000, help="PPO env steps per run [300000]")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds [0 1 2]")
     parser.add_argument("--obs", nargs="+", default=["proprio", "sensor", "fdn", "delayed"],
-                        choices=["proprio", "sensor", "fdn", "delayed", "fused", "observer", *TEACHER_MODES],
+                        choices=["proprio", "sensor", "fdn", "delayed", "fused", "observer", *TEACHER_MODES,
+                                 *CONTROL_MODES],
                         help="observation modes [proprio sensor fdn delayed]; fdn_teacher: --obs fdn trained with "
                              "the sensor as a privileged teacher (policies.teacher_curriculum); fdn_handover: the "
                              "sensor alone until half the steps, then FDN, no wrench_std; fdn_finetune: the same "
-                             "hand-over at 0.9 of the steps")
+                             "hand-over at 0.9 of the steps; sensor_nostd: a control, the sensor with wrench_std "
+                             "held at 0")
     parser.add_argument("--teacher-until", type=float, default=None,
                         help="teacher modes: fraction of the steps at which the teacher's share reaches 0 [each "
                              "mode's own: 0.5, fdn_finetune 0.9]")
