@@ -100,8 +100,21 @@ def _label(mode: str, teacher_until: float | None = None) -> str:
                 + ("" if m["teacher_until"] == 0.5 else f" --teacher-until {m['teacher_until']:g}")
                 + ("" if m["wrench_std"] else " --no-wrench-std"))
     if mode in CONTROL_MODES:
-        return f"PPO --obs {CONTROL_MODES[mode]['obs']} --no-wrench-std"
+        m = CONTROL_MODES[mode]
+        return f"PPO --obs {m['obs']}" + ("" if m.get("wrench_std", True) else " --no-wrench-std")
     return f"PPO --obs {mode}"
+
+
+def _teacher_text(kw: dict) -> str:
+    """How a teacher mode's ``train_policy`` keywords ``kw`` serve the training episodes, for the report ("" without
+    a teacher)."""
+    if "teacher" not in kw:
+        return ""
+    until = f"{kw['teacher_until']:g} of the steps"
+    served = (f"; the {kw['teacher']} serves a share of the training episodes that falls from 1 to 0 at {until}"
+              if kw["teacher_schedule"] == "linear" else
+              f"; the {kw['teacher']} serves every training episode up to {until}, {kw['obs'].upper()} every one after")
+    return served + ("" if kw["wrench_std"] else "; no std in the observation")
 
 
 def _train_kwargs(mode: str, teacher_until: float | None = None) -> dict:
@@ -134,8 +147,8 @@ def _deploy_pairs(args: argparse.Namespace) -> list[tuple[str, str]]:
     for item in getattr(args, "deploy", None) or []:
         train, sep, run = item.partition(":")
         if not sep or train not in modes + tuple(CONTROL_MODES) or run not in modes or train == run:
-            raise SystemExit(f"--deploy {item!r}: expected TRAIN:RUN with two different wrench modes of {modes}, "
-                             "e.g. sensor:fdn")
+            raise SystemExit(f"--deploy {item!r}: expected TRAIN:RUN with two different wrench modes of {modes} "
+                             f"(TRAIN also a control mode of {tuple(CONTROL_MODES)}), e.g. sensor:fdn")
         if train not in args.obs:
             raise SystemExit(f"--deploy {item!r}: {train!r} is not among --obs {args.obs}")
         pairs.append((train, run))
@@ -390,16 +403,9 @@ def report(args: argparse.Namespace) -> None:
             med, lo, hi = gap_closure_spread(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             need = seeds_to_resolve(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
             ci_lo, ci_hi = gap_closure_ci(per_seed["proprio"], per_seed["sensor"], per_seed[mode])
-            until = _train_kwargs(mode, args.teacher_until).get("teacher_until", 0.0)
-            target = {"fdn": " (target ≥ 70 %)",
-                      "fdn_teacher": " (target ≥ 70 %; the sensor serves a share of the training episodes that falls "
-                                     f"from 1 to 0 at {until:g} of the steps)",
-                      "fdn_handover": " (target ≥ 70 %; the sensor serves every training episode up to "
-                                      f"{until:g} of the steps, FDN every one after; no std in the observation)",
-                      "fdn_finetune": " (target ≥ 70 %; the sensor serves every training episode up to "
-                                      f"{until:g} of the steps, FDN every one after; no std in the observation)",
-                      "sensor_nostd": " (a control, not a target: the sensor with wrench_std held at 0)",
-                      }.get(mode, "")
+            target = (" (a control, not a target: " + _label(mode) + ")" if mode in CONTROL_MODES
+                      else " (target ≥ 70 %" + _teacher_text(_train_kwargs(mode, args.teacher_until)) + ")"
+                      if mode == "fdn" or mode in TEACHER_MODES else "")
             lines += [f"- closed by {mode}: {100 * closed:.0f} %{target}, 90 % bootstrap interval over the training "
                       f"seeds {100 * ci_lo:.0f} … {100 * ci_hi:.0f} %; over every choice of one training seed per "
                       f"mode: median {100 * med:.0f} %, 10th–90th percentile {100 * lo:.0f} … {100 * hi:.0f} %; "

@@ -99,8 +99,8 @@ class TeacherCurriculumSource:
     def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None,
                stream_ids: Any = None) -> WrenchEstimate:
         """Both sources consume the sample (so either is warm when it is drawn); each stream gets its drawn source's
-        mean, valid and warm flags, and the student's std (``student_std`` False: its drawn source's std, and the
-        student consumes only the rows of its own episodes)."""
+        mean, valid and warm flags, and the student's std. ``student_std`` False: its drawn source's std, and the
+        student consumes only the rows of its own episodes (a teacher's episode never serves it)."""
         pick = self.use_teacher
         t = self.teacher.update(q, u, measurement, stream_ids=stream_ids)
         if self.student_std:
