@@ -76,7 +76,9 @@ def _read_rows(path: Path) -> list[dict[str, float]]:
 #: fdn_handover: the sensor serves every episode until half the steps, FDN every one after, and the policy never
 #: sees a std (the sensor-trained policies run on FDN with a zero std, the deploy row);
 #: fdn_finetune: the same hand-over at 0.9 of the steps: a (zero-std) sensor-trained policy fine-tuned for the last
-#: tenth on the estimate it is deployed on
+#: tenth on the estimate it is deployed on;
+#: fdn_deploy_finetune: the sensor run itself (its own std: the prior in the static phase, 0 after) for 0.9 of the
+#: steps, then fine-tuned on FDN in the convention it is deployed with (std 0), at a tenth of the learning rate
 TEACHER_MODES = {
     "fdn_teacher": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "linear", "teacher_until": 0.5,
                     "wrench_std": True},
@@ -84,6 +86,8 @@ TEACHER_MODES = {
                      "wrench_std": False},
     "fdn_finetune": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "teacher_until": 0.9,
                      "wrench_std": False},
+    "fdn_deploy_finetune": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "teacher_until": 0.9,
+                            "wrench_std": True, "student_std": "zero", "handover_lr": 0.1},
 }
 
 #: control modes: an obs mode trained with other ``train_policy`` keywords, to tell what a setting is worth;
@@ -98,7 +102,9 @@ def _label(mode: str, teacher_until: float | None = None) -> str:
         return (f"PPO --obs {m['obs']} --teacher {m['teacher']}"
                 + ("" if m["teacher_schedule"] == "linear" else f" --teacher-schedule {m['teacher_schedule']}")
                 + ("" if m["teacher_until"] == 0.5 else f" --teacher-until {m['teacher_until']:g}")
-                + ("" if m["wrench_std"] else " --no-wrench-std"))
+                + ("" if m["wrench_std"] else " --no-wrench-std")
+                + ("" if m.get("student_std", "own") == "own" else f" --student-std {m['student_std']}")
+                + ("" if m.get("handover_lr", 1.0) == 1.0 else f" --handover-lr {m['handover_lr']:g}"))
     if mode in CONTROL_MODES:
         m = CONTROL_MODES[mode]
         return f"PPO --obs {m['obs']}" + ("" if m.get("wrench_std", True) else " --no-wrench-std")
@@ -114,7 +120,12 @@ def _teacher_text(kw: dict) -> str:
     served = (f"; the {kw['teacher']} serves a share of the training episodes that falls from 1 to 0 at {until}"
               if kw["teacher_schedule"] == "linear" else
               f"; the {kw['teacher']} serves every training episode up to {until}, {kw['obs'].upper()} every one after")
-    return served + ("" if kw["wrench_std"] else "; no std in the observation")
+    std = ("; no std in the observation" if not kw["wrench_std"] else
+           f"; the std is the {kw['teacher']}'s in its episodes and 0 in {kw['obs'].upper()}'s and in evaluation"
+           if kw.get("student_std", "own") == "zero" else "")
+    lr = ("" if kw.get("handover_lr", 1.0) == 1.0 else
+          f"; the learning rate is multiplied by {kw['handover_lr']:g} after the hand-over")
+    return served + std + lr
 
 
 def _train_kwargs(mode: str, teacher_until: float | None = None) -> dict:
@@ -202,10 +213,14 @@ def run_study(args: argparse.Namespace) -> None:
             if env_actuation_signal(recorded.get("env_kwargs")) != args.actuation_signal:
                 raise SystemExit(f"{path}: that run used another actuation signal than --actuation-signal "
                                  f"{args.actuation_signal}; use another --out")
-            until = _train_kwargs(obs, args.teacher_until).get("teacher_until")
-            if obs in TEACHER_MODES and recorded.get("teacher_until") != until:
+            kw = _train_kwargs(obs, args.teacher_until)
+            if obs in TEACHER_MODES and recorded.get("teacher_until") != kw["teacher_until"]:
                 raise SystemExit(f"{path}: that run's teacher handed over at {recorded.get('teacher_until')} of the "
-                                 f"steps, not at {until}; use another --out")
+                                 f"steps, not at {kw['teacher_until']}; use another --out")
+            for key, default in (("student_std", "own"), ("handover_lr", 1.0)):
+                if obs in TEACHER_MODES and recorded.get(key, default) != kw.get(key, default):
+                    raise SystemExit(f"{path}: that run was trained with {key} {recorded.get(key, default)!r}, mode "
+                                     f"{obs} uses {kw.get(key, default)!r}; use another --out")
     pending = [(o, s) for o, s in runs if not _run_done(out / o / f"seed{s}")]
     if args.reevaluate:  # finished runs evaluated on fewer episodes than asked: evaluate again, train nothing
         for obs, seed in runs:
@@ -446,11 +461,12 @@ def main() -> None:
                         help="observation modes [proprio sensor fdn delayed]; fdn_teacher: --obs fdn trained with "
                              "the sensor as a privileged teacher (policies.teacher_curriculum); fdn_handover: the "
                              "sensor alone until half the steps, then FDN, no wrench_std; fdn_finetune: the same "
-                             "hand-over at 0.9 of the steps; sensor_nostd: a control, the sensor with wrench_std "
+                             "hand-over at 0.9 of the steps; fdn_deploy_finetune: the sensor run for 0.9 of the steps, then FDN "
+                             "with std 0 at a tenth of the learning rate; sensor_nostd: a control, the sensor with wrench_std "
                              "held at 0")
     parser.add_argument("--teacher-until", type=float, default=None,
                         help="teacher modes: fraction of the steps at which the teacher's share reaches 0 [each "
-                             "mode's own: 0.5, fdn_finetune 0.9]")
+                             "mode's own: 0.5, fdn_finetune and fdn_deploy_finetune 0.9]")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per run [10]")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs per run [the YAML's n_envs]")
     parser.add_argument("--eval-freq", type=int, default=25_000,

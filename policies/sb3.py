@@ -7,8 +7,8 @@ A run directory holds everything needed to evaluate or resume it:
 file                       content
 =========================  ======================================================================================
 ``run.json``               algo, obs mode, env id and kwargs, steps, seed, the hyperparameters used, the teacher
-                           curriculum (teacher, until, schedule) and whether the policy sees ``wrench_std``, wall
-                           time, env steps/s
+                           curriculum (teacher, until, schedule, the student's std, the learning-rate factor after
+                           the hand-over) and whether the policy sees ``wrench_std``, wall time, env steps/s
 ``model.zip``              the final SB3 model (``PPO.load`` / ``SAC.load``)
 ``vecnormalize.pkl``       the observation/reward normaliser (``VecNormalize.load``)
 ``best/best_model.zip``    the best model of the periodic evaluation (``EvalCallback``)
@@ -32,7 +32,9 @@ another with the same observation layout — e.g. trained in simulation on the p
 the FDN estimate. A policy trained on a deterministic source (``sensor``, ``delayed``: ``wrench_std`` always 0) is
 given ``wrench_std`` = 0 from the substitute too: it has never seen a std, and its normaliser would blow any up.
 A run trained with ``wrench_std=False`` (``--no-wrench-std``) gets ``wrench_std`` = 0 in training and in every
-evaluation, on its own source or another.
+evaluation, on its own source or another. A teacher run with ``student_std="zero"`` (``--student-std zero``) is
+trained in that deploy convention: the teacher's own std in its episodes, 0 in the student's, and 0 in every
+evaluation.
 
 Hyperparameters are RL-Zoo-style YAML files keyed by env id (``configs/policy/ppo.yaml``, ``sac.yaml``; the same
 files work with ``python -m rl_zoo3.train --conf-file``): ``n_envs``, ``n_timesteps``, ``policy``, ``normalize``
@@ -62,8 +64,10 @@ __all__ = [
     "ALGOS",
     "DETERMINISTIC_SOURCES",
     "DEFAULT_ENV_ID",
+    "HandoverLearningRate",
     "OBS_MODES",
     "RunConfig",
+    "STUDENT_STD_MODES",
     "eval_table_name",
     "evaluate_run",
     "load_hyperparams",
@@ -267,6 +271,26 @@ class RunConfig:
     teacher_until: float = 0.0
     teacher_schedule: str = "linear"
     wrench_std: bool = True
+    student_std: str = "own"
+    handover_lr: float = 1.0
+
+
+#: the std a teacher run serves in the student's episodes: "own" (the student's) or "zero" (the deploy convention
+#: of a policy trained on a deterministic source, :data:`DETERMINISTIC_SOURCES`)
+STUDENT_STD_MODES = ("own", "zero")
+
+
+class HandoverLearningRate:
+    """An SB3 schedule (``progress_remaining`` -> learning rate): ``base`` (a float or a schedule), times ``factor``
+    once ``until`` of the training steps are done (the teacher's hand-over), so the policy the teacher trained is
+    fine-tuned on the student's estimate in smaller steps."""
+
+    def __init__(self, base: float | Callable[[float], float], until: float, factor: float) -> None:
+        self.base, self.until, self.factor = base, float(until), float(factor)
+
+    def __call__(self, progress_remaining: float) -> float:
+        value = float(self.base(progress_remaining)) if callable(self.base) else float(self.base)
+        return value * (self.factor if 1.0 - float(progress_remaining) >= self.until else 1.0)
 
 
 def load_run(run_dir: str | Path) -> RunConfig:
@@ -314,6 +338,8 @@ def train_policy(
     teacher_until: float = 0.5,
     teacher_schedule: str = "linear",
     wrench_std: bool = True,
+    student_std: str = "own",
+    handover_lr: float = 1.0,
 ) -> RunConfig:
     """Train ``algo`` on ``env_id`` with observation mode ``obs`` for ``steps`` env steps; write the run to ``out``.
 
@@ -335,6 +361,11 @@ def train_policy(
             serves every episode up to ``teacher_until``, the student every one after: a hard hand-over).
         wrench_std: False holds the observation's ``wrench_std`` at 0 in training and in every later evaluation of
             the run (the policy acts on the wrench mean alone, as a sensor-trained policy does).
+        student_std: with a teacher, "zero" serves ``wrench_std`` = 0 in the student's episodes and in every
+            evaluation, and the teacher's own std in its episodes (the deploy convention of a sensor-trained policy
+            run on the estimate; :data:`STUDENT_STD_MODES`) ["own": the student's std in every episode].
+        handover_lr: with a teacher, the factor on the learning rate once ``teacher_until`` of the steps are done
+            (:class:`HandoverLearningRate`) [1.0].
 
     Returns:
         the :class:`RunConfig` written to ``run.json`` (with wall time and env steps/s).
@@ -367,10 +398,21 @@ def train_policy(
             raise ValueError(f"train_policy: teacher_schedule must be one of {SCHEDULES}, got {teacher_schedule!r}")
     if not wrench_std and obs == "proprio":
         raise ValueError("train_policy: wrench_std=False needs a wrench obs mode (proprio has no wrench_std)")
+    if student_std not in STUDENT_STD_MODES:
+        raise ValueError(f"train_policy: student_std must be one of {STUDENT_STD_MODES}, got {student_std!r}")
+    if student_std == "zero" and (teacher is None or not wrench_std):
+        raise ValueError("train_policy: student_std='zero' needs a teacher and the std channel (wrench_std=True): "
+                         "it serves the teacher's std in the teacher's episodes and 0 in the student's")
+    if not (np.isfinite(handover_lr) and handover_lr > 0):
+        raise ValueError(f"train_policy: handover_lr must be a finite factor > 0, got {handover_lr!r}")
+    if handover_lr != 1.0 and teacher is None:
+        raise ValueError("train_policy: handover_lr scales the learning rate after a teacher's hand-over; it needs "
+                         "a teacher")
     config = RunConfig(algo, obs, env_id, steps, int(seed), n_envs, vec_env, env_kwargs, dict(source_kwargs or {}),
                        raw, None if hyperparams_file is None else str(hyperparams_file), teacher=teacher,
                        teacher_until=float(teacher_until) if teacher else 0.0,
-                       teacher_schedule=str(teacher_schedule) if teacher else "linear", wrench_std=bool(wrench_std))
+                       teacher_schedule=str(teacher_schedule) if teacher else "linear", wrench_std=bool(wrench_std),
+                       student_std=str(student_std), handover_lr=float(handover_lr))
     if teacher is None:
         venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", source_kwargs,
                             wrench_std=wrench_std)
@@ -381,11 +423,15 @@ def train_policy(
                       "student_kwargs": {**source_defaults(obs, env_actuation_signal(env_kwargs)),
                                          **dict(source_kwargs or {})},
                       "teacher_kwargs": source_defaults(teacher, env_actuation_signal(env_kwargs)),
-                      "student_std": bool(wrench_std)}  # no std channel: the student skips the teacher's episodes
+                      # no std channel or a zero student std: the student skips the teacher's episodes
+                      "std_mode": "drawn" if not wrench_std else ("teacher" if student_std == "zero" else "student")}
         venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", curriculum,
                             source="curriculum", wrench_std=wrench_std)
     eval_env = make_vec_env(env_id, obs, 1, EVAL_SEED_BASE + int(seed), env_kwargs, "dummy", None, source_kwargs,
-                            wrench_std=wrench_std)
+                            wrench_std=wrench_std and student_std == "own")
+    if handover_lr != 1.0:
+        base = algo_kwargs.get("learning_rate", 3e-4)  # SB3's default for PPO and SAC
+        algo_kwargs["learning_rate"] = HandoverLearningRate(base, teacher_until, handover_lr)
     if special["normalize"] is not None:
         norm = {"gamma": algo_kwargs.get("gamma", 0.99), **special["normalize"]}
         venv = VecNormalize(venv, **norm)
@@ -452,14 +498,15 @@ def policy_vec_env(run_dir: str | Path, seed: int = EVAL_SEED_BASE, env_kwargs: 
     """A one-env DummyVecEnv that shows the policy of ``run_dir`` what it was trained on: the run's env (its
     constructor kwargs, updated by ``env_kwargs``; env seed ``seed``), its wrench source (or ``source``, deploy-time
     substitution, built with ``source_kwargs``), a zero ``wrench_std`` where the run never saw one (``wrench_std``
-    False, or a deterministic source run on another), and the run's frozen observation normaliser."""
+    False, ``student_std`` "zero", or a deterministic source run on another), and the run's frozen observation normaliser."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     run_dir = Path(run_dir)
     config = load_run(run_dir)
     obs = source or config.obs
     # a run without the std channel, or one trained on a deterministic source and run on another, gets std 0
-    zero_std = not config.wrench_std or (source is not None and config.obs in DETERMINISTIC_SOURCES)
+    zero_std = (not config.wrench_std or config.student_std == "zero"
+                or (source is not None and config.obs in DETERMINISTIC_SOURCES))
     venv = make_vec_env(config.env_id, obs, 1, seed, {**config.env_kwargs, **dict(env_kwargs or {})}, "dummy", None,
                         config.source_kwargs if source is None else dict(source_kwargs or {}),
                         wrench_std=not zero_std)

@@ -10,11 +10,19 @@ evaluated and deployed on it.
 
 :class:`TeacherCurriculumSource` is one :class:`estimator.sources.WrenchSource` (the protocol every consumer uses)
 made of two: per stream and per episode (at each ``reset``) it serves the teacher's mean with probability
-``teacher_share``, else the student's. The student's ``std`` is served in both cases, so the std channel keeps
-one distribution through the hand-over (a policy never sees which source it got) — unless ``student_std`` is
-False (a policy trained without the std channel, ``train_policy(wrench_std=False)``): the teacher's episodes then
-get the teacher's std, and the student does no work in them (its forecasts would be discarded; a stream's next
-episode starts from its ``reset``), which makes the teacher phase of a hard hand-over run at the teacher's speed.
+``teacher_share``, else the student's. Which ``std`` goes with it is the ``std_mode`` setting (:data:`STD_MODES`):
+
+* ``"student"`` — the student's in both cases, so the std channel keeps one distribution through the hand-over (a
+  policy never sees which source it got);
+* ``"drawn"`` — each episode's own source's (for a policy trained without the std channel,
+  ``train_policy(wrench_std=False)``, which zeroes it anyway);
+* ``"teacher"`` — the teacher's in its episodes and 0 in the student's: the convention of a policy trained on a
+  deterministic teacher (the sensor: the prior std in its offset window, 0 after) and deployed on the student with
+  ``wrench_std`` = 0 (``train_policy(student_std="zero")``; the deploy-time substitution of :mod:`policies.sb3`).
+
+With ``"drawn"`` and ``"teacher"`` the student does no work in the teacher's episodes (its forecasts would be
+discarded; a stream's next episode starts from its ``reset``), which makes the teacher phase of a hard hand-over run
+at the teacher's speed.
 
 The share is set from outside (:class:`TeacherShareSchedule`, an SB3 callback): 1 at the start, then either linearly
 to 0 at ``until`` of the training steps (``schedule="linear"``) or 1 until ``until`` and 0 after
@@ -31,7 +39,10 @@ import numpy as np
 
 from policies._protocol import WrenchEstimate, make_source, stream_mask
 
-__all__ = ["SCHEDULES", "TeacherCurriculumSource", "TeacherShareSchedule", "find_curriculum_source", "teacher_share_at"]
+#: which std a curriculum serves with the drawn mean (module docstring)
+STD_MODES = ("student", "drawn", "teacher")
+
+__all__ = ["SCHEDULES", "STD_MODES", "TeacherCurriculumSource", "TeacherShareSchedule", "find_curriculum_source", "teacher_share_at"]
 
 
 class TeacherCurriculumSource:
@@ -45,7 +56,8 @@ class TeacherCurriculumSource:
         seed: seed of the per-episode draws [0].
         static_s: offset window of both sources, s (None: their defaults).
         student_kwargs, teacher_kwargs: extra keyword arguments of each source (e.g. ``{"forecaster": DIR}``).
-        student_std: serve the student's std in the teacher's episodes too [True]; False: the teacher's, and the
+        std_mode: the std served: "student" (the student's in every episode) ["student"], "drawn" (each episode's
+            source's) or "teacher" (the teacher's in its episodes, 0 in the student's); with "drawn" and "teacher" the
             student skips the teacher's episodes (module docstring).
     """
 
@@ -54,9 +66,11 @@ class TeacherCurriculumSource:
     def __init__(self, n_streams: int = 1, horizons_s: Sequence[float] = (0.1,), student: str = "fdn",
                  teacher: str = "sensor", teacher_share: float = 1.0, seed: int = 0, static_s: float | None = None,
                  student_kwargs: dict[str, Any] | None = None, teacher_kwargs: dict[str, Any] | None = None,
-                 student_std: bool = True) -> None:
+                 std_mode: str = "student") -> None:
         if student == teacher:
             raise ValueError(f"TeacherCurriculumSource: student and teacher are both {student!r}")
+        if std_mode not in STD_MODES:
+            raise ValueError(f"TeacherCurriculumSource: std_mode must be one of {STD_MODES}, got {std_mode!r}")
         common = {"n_streams": int(n_streams), "horizons_s": tuple(horizons_s)}
         if static_s is not None:
             common["static_s"] = float(static_s)
@@ -65,7 +79,7 @@ class TeacherCurriculumSource:
         self.n_streams = int(self.student.n_streams)
         self.horizons_s = tuple(self.student.horizons_s)
         self.teacher_share = float(teacher_share)
-        self.student_std = bool(student_std)
+        self.std_mode = str(std_mode)
         self._rng = np.random.default_rng(seed)
         self.use_teacher = np.zeros(self.n_streams, dtype=bool)
         self._draw(np.ones(self.n_streams, dtype=bool))
@@ -99,11 +113,11 @@ class TeacherCurriculumSource:
     def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None,
                stream_ids: Any = None) -> WrenchEstimate:
         """Both sources consume the sample (so either is warm when it is drawn); each stream gets its drawn source's
-        mean, valid and warm flags, and the student's std. ``student_std`` False: its drawn source's std, and the
-        student consumes only the rows of its own episodes (a teacher's episode never serves it)."""
+        mean, valid and warm flags, and the std of the ``std_mode`` setting; with "drawn" and "teacher" the student consumes
+        only the rows of its own episodes (a teacher's episode never serves it)."""
         pick = self.use_teacher
         t = self.teacher.update(q, u, measurement, stream_ids=stream_ids)
-        if self.student_std:
+        if self.std_mode == "student":
             s = self.student.update(q, u, measurement, stream_ids=stream_ids)
             std = np.array(s.std, copy=True)
         else:
@@ -112,7 +126,7 @@ class TeacherCurriculumSource:
                 return WrenchEstimate(mean=np.array(t.mean, copy=True), std=np.array(t.std, copy=True),
                                       valid=np.array(t.valid, copy=True), warm=np.array(t.warm, copy=True))
             s = self.student.update(q, u, measurement, stream_ids=mine)
-            std = np.where(pick[:, None, None], t.std, s.std)
+            std = np.where(pick[:, None, None], t.std, s.std if self.std_mode == "drawn" else 0.0)
         return WrenchEstimate(mean=np.where(pick[:, None, None], t.mean, s.mean), std=std,
                               valid=np.where(pick, t.valid, s.valid), warm=np.where(pick, t.warm, s.warm))
 

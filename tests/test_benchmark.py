@@ -245,10 +245,12 @@ def test_rl_study_teacher_modes_resume_only_at_their_own_hand_over(tmp_path: Pat
 
     mod = _rl_study_module()
     assert {m: mod._train_kwargs(m)["teacher_until"] for m in mod.TEACHER_MODES} == {
-        "fdn_teacher": 0.5, "fdn_handover": 0.5, "fdn_finetune": 0.9}
+        "fdn_teacher": 0.5, "fdn_handover": 0.5, "fdn_finetune": 0.9, "fdn_deploy_finetune": 0.9}
     assert mod._train_kwargs("fdn_finetune", 0.7)["teacher_until"] == 0.7 and "teacher" not in mod._train_kwargs("fdn")
     assert mod._label("fdn_finetune").endswith("--teacher-schedule step --teacher-until 0.9 --no-wrench-std")
     assert mod._label("fdn_handover").endswith("--teacher-schedule step --no-wrench-std")
+    assert mod._label("fdn_deploy_finetune").endswith("--teacher-until 0.9 --student-std zero --handover-lr 0.1")
+    assert "learning rate is multiplied by 0.1" in mod._teacher_text(mod._train_kwargs("fdn_deploy_finetune"))
     run = tmp_path / "study" / "fdn_finetune" / "seed0"
     run.mkdir(parents=True)
     (run / "run.json").write_text(json.dumps({"obs": "fdn", "env_kwargs": {}, "teacher_until": 0.5,
@@ -260,6 +262,12 @@ def test_rl_study_teacher_modes_resume_only_at_their_own_hand_over(tmp_path: Pat
     assert bad.returncode != 0 and "seed0" in bad.stderr and "0.5" in bad.stderr and "0.9" in bad.stderr
     ok = subprocess.run(base + ["--teacher-until", "0.5"], capture_output=True, text=True, timeout=300)
     assert ok.returncode == 0, ok.stderr
+    run = tmp_path / "study" / "fdn_deploy_finetune" / "seed0"  # the right hand-over, another learning rate
+    run.mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"obs": "fdn", "env_kwargs": {}, "teacher_until": 0.9,
+                                              "student_std": "zero", "finished": False}))
+    bad = subprocess.run(base[:5] + ["fdn_deploy_finetune"] + base[6:], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "handover_lr" in bad.stderr and "0.1" in bad.stderr
 
 
 def _rl_study_module():

@@ -4,7 +4,8 @@
                      [--env ID] [--env-kwargs JSON] [--source-kwargs JSON] [--conf-file YAML] [--n-envs N]
                      [--vec-env subproc|dummy]
                      [--eval-freq N] [--eval-episodes N] [--episodes N] [--no-progress]
-                     [--teacher sensor [--teacher-until 0.5] [--teacher-schedule linear|step]] [--no-wrench-std]
+                     [--teacher sensor [--teacher-until 0.5] [--teacher-schedule linear|step]
+                      [--student-std own|zero] [--handover-lr FACTOR]] [--no-wrench-std]
 
 Hyperparameters come from the RL-Zoo-style YAML (default: the shipped configs/policy/<algo>.yaml, keyed by env
 id). Writes the model, the VecNormalize statistics, TensorBoard logs, Monitor files, the EvalCallback results and
@@ -13,6 +14,9 @@ a learning-curve PNG into DIR, then (unless --episodes 0) the seeded evaluation 
 curriculum: the training envs serve the sensor's wrench instead of the estimate in a share of the episodes that falls
 linearly from 1 to 0 at ``--teacher-until`` of the steps (policies.teacher_curriculum; ``--teacher-schedule step``:
 the sensor serves every episode until then, the estimate every one after); evaluation is on --obs alone.
+``--student-std zero`` serves wrench_std = 0 in the estimate's episodes and in every evaluation, and the sensor's own
+std in its episodes (the convention a sensor-trained policy is deployed on the estimate with); ``--handover-lr 0.1``
+multiplies the learning rate by 0.1 once --teacher-until of the steps are done.
 ``--no-wrench-std`` holds the observation's wrench_std at 0 in training and in every evaluation of the run: the
 policy acts on the wrench mean alone, as a sensor-trained policy does.
 """
@@ -28,7 +32,7 @@ from estimator.commands import cli_description, count_noun
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``train-policy`` sub-parser."""
-    from policies.sb3 import ALGOS, DEFAULT_ENV_ID, OBS_MODES
+    from policies.sb3 import ALGOS, DEFAULT_ENV_ID, OBS_MODES, STUDENT_STD_MODES
     from policies.teacher_curriculum import SCHEDULES
 
     parser = subparsers.add_parser(
@@ -65,6 +69,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--teacher-schedule", choices=SCHEDULES, default="linear",
                         help="linear: the teacher's share falls from 1 to 0 at --teacher-until; step: 1 until then, "
                              "0 after (default: linear)")
+    parser.add_argument("--student-std", choices=STUDENT_STD_MODES, default="own",
+                        help="with --teacher: the std served in the estimate's episodes: own (its std) or zero (the "
+                             "sensor's convention; 0 in evaluation too) (default: own)")
+    parser.add_argument("--handover-lr", type=float, default=1.0,
+                        help="with --teacher: factor on the learning rate after the hand-over (default: 1)")
     parser.add_argument("--no-wrench-std", action="store_true",
                         help="hold wrench_std at 0: the policy sees the wrench mean only")
     parser.set_defaults(command="train-policy")
@@ -92,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
                               n_eval_episodes=args.eval_episodes, progress_bar=not args.no_progress,
                               source_kwargs=parsed["--source-kwargs"], teacher=args.teacher,
                               teacher_until=args.teacher_until, teacher_schedule=args.teacher_schedule,
-                              wrench_std=not args.no_wrench_std)
+                              wrench_std=not args.no_wrench_std, student_std=args.student_std,
+                              handover_lr=args.handover_lr)
     except (KeyError, ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"fdn train-policy: {exc}", file=sys.stderr)
         return 2
