@@ -461,9 +461,9 @@ def main() -> None:
                         help="observation modes [proprio sensor fdn delayed]; fdn_teacher: --obs fdn trained with "
                              "the sensor as a privileged teacher (policies.teacher_curriculum); fdn_handover: the "
                              "sensor alone until half the steps, then FDN, no wrench_std; fdn_finetune: the same "
-                             "hand-over at 0.9 of the steps; fdn_deploy_finetune: the sensor run for 0.9 of the steps, then FDN "
-                             "with std 0 at a tenth of the learning rate; sensor_nostd: a control, the sensor with wrench_std "
-                             "held at 0")
+                             "hand-over at 0.9 of the steps; fdn_deploy_finetune: the sensor run for 0.9 of the "
+                             "steps, then FDN with std 0 at a tenth of the learning rate; sensor_nostd: a control, "
+                             "the sensor with wrench_std held at 0")
     parser.add_argument("--teacher-until", type=float, default=None,
                         help="teacher modes: fraction of the steps at which the teacher's share reaches 0 [each "
                              "mode's own: 0.5, fdn_finetune and fdn_deploy_finetune 0.9]")

@@ -498,7 +498,8 @@ def policy_vec_env(run_dir: str | Path, seed: int = EVAL_SEED_BASE, env_kwargs: 
     """A one-env DummyVecEnv that shows the policy of ``run_dir`` what it was trained on: the run's env (its
     constructor kwargs, updated by ``env_kwargs``; env seed ``seed``), its wrench source (or ``source``, deploy-time
     substitution, built with ``source_kwargs``), a zero ``wrench_std`` where the run never saw one (``wrench_std``
-    False, ``student_std`` "zero", or a deterministic source run on another), and the run's frozen observation normaliser."""
+    False, ``student_std`` "zero", or a deterministic source run on another), and the run's frozen observation
+    normaliser."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     run_dir = Path(run_dir)

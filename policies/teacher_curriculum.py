@@ -42,7 +42,8 @@ from policies._protocol import WrenchEstimate, make_source, stream_mask
 #: which std a curriculum serves with the drawn mean (module docstring)
 STD_MODES = ("student", "drawn", "teacher")
 
-__all__ = ["SCHEDULES", "STD_MODES", "TeacherCurriculumSource", "TeacherShareSchedule", "find_curriculum_source", "teacher_share_at"]
+__all__ = ["SCHEDULES", "STD_MODES", "TeacherCurriculumSource", "TeacherShareSchedule", "find_curriculum_source",
+           "teacher_share_at"]
 
 
 class TeacherCurriculumSource:
@@ -113,8 +114,8 @@ class TeacherCurriculumSource:
     def update(self, q: np.ndarray, u: np.ndarray, measurement: np.ndarray | None = None,
                stream_ids: Any = None) -> WrenchEstimate:
         """Both sources consume the sample (so either is warm when it is drawn); each stream gets its drawn source's
-        mean, valid and warm flags, and the std of the ``std_mode`` setting; with "drawn" and "teacher" the student consumes
-        only the rows of its own episodes (a teacher's episode never serves it)."""
+        mean, valid and warm flags, and the std of the ``std_mode`` setting; with "drawn" and "teacher" the student
+        consumes only the rows of its own episodes (a teacher's episode never serves it)."""
         pick = self.use_teacher
         t = self.teacher.update(q, u, measurement, stream_ids=stream_ids)
         if self.std_mode == "student":
