@@ -78,7 +78,8 @@ def _read_rows(path: Path) -> list[dict[str, float]]:
 #: fdn_finetune: the same hand-over at 0.9 of the steps: a (zero-std) sensor-trained policy fine-tuned for the last
 #: tenth on the estimate it is deployed on;
 #: fdn_deploy_finetune: the sensor run itself (its own std: the prior in the static phase, 0 after) for 0.9 of the
-#: steps, then fine-tuned on FDN in the convention it is deployed with (std 0), at a tenth of the learning rate
+#: steps, then fine-tuned on FDN in the convention it is deployed with (std 0), at a tenth of the learning rate;
+#: fdn_deploy_finetune_full_lr: the same at the full learning rate (what the tenth is worth)
 TEACHER_MODES = {
     "fdn_teacher": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "linear", "teacher_until": 0.5,
                     "wrench_std": True},
@@ -88,6 +89,8 @@ TEACHER_MODES = {
                      "wrench_std": False},
     "fdn_deploy_finetune": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step", "teacher_until": 0.9,
                             "wrench_std": True, "student_std": "zero", "handover_lr": 0.1},
+    "fdn_deploy_finetune_full_lr": {"obs": "fdn", "teacher": "sensor", "teacher_schedule": "step",
+                                    "teacher_until": 0.9, "wrench_std": True, "student_std": "zero"},
 }
 
 #: control modes: an obs mode trained with other ``train_policy`` keywords, to tell what a setting is worth;
@@ -462,11 +465,12 @@ def main() -> None:
                              "the sensor as a privileged teacher (policies.teacher_curriculum); fdn_handover: the "
                              "sensor alone until half the steps, then FDN, no wrench_std; fdn_finetune: the same "
                              "hand-over at 0.9 of the steps; fdn_deploy_finetune: the sensor run for 0.9 of the "
-                             "steps, then FDN with std 0 at a tenth of the learning rate; sensor_nostd: a control, "
+                             "steps, then FDN with std 0 at a tenth of the learning rate (_full_lr: at the full "
+                             "one); sensor_nostd: a control, "
                              "the sensor with wrench_std held at 0")
     parser.add_argument("--teacher-until", type=float, default=None,
                         help="teacher modes: fraction of the steps at which the teacher's share reaches 0 [each "
-                             "mode's own: 0.5, fdn_finetune and fdn_deploy_finetune 0.9]")
+                             "mode's own: 0.5, fdn_finetune and fdn_deploy_finetune* 0.9]")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per run [10]")
     parser.add_argument("--n-envs", type=int, default=None, help="parallel envs per run [the YAML's n_envs]")
     parser.add_argument("--eval-freq", type=int, default=25_000,

@@ -245,12 +245,14 @@ def test_rl_study_teacher_modes_resume_only_at_their_own_hand_over(tmp_path: Pat
 
     mod = _rl_study_module()
     assert {m: mod._train_kwargs(m)["teacher_until"] for m in mod.TEACHER_MODES} == {
-        "fdn_teacher": 0.5, "fdn_handover": 0.5, "fdn_finetune": 0.9, "fdn_deploy_finetune": 0.9}
+        "fdn_teacher": 0.5, "fdn_handover": 0.5, "fdn_finetune": 0.9, "fdn_deploy_finetune": 0.9,
+        "fdn_deploy_finetune_full_lr": 0.9}
     assert mod._train_kwargs("fdn_finetune", 0.7)["teacher_until"] == 0.7 and "teacher" not in mod._train_kwargs("fdn")
     assert mod._label("fdn_finetune").endswith("--teacher-schedule step --teacher-until 0.9 --no-wrench-std")
     assert mod._label("fdn_handover").endswith("--teacher-schedule step --no-wrench-std")
     assert mod._label("fdn_deploy_finetune").endswith("--teacher-until 0.9 --student-std zero --handover-lr 0.1")
     assert "learning rate is multiplied by 0.1" in mod._teacher_text(mod._train_kwargs("fdn_deploy_finetune"))
+    assert mod._label("fdn_deploy_finetune_full_lr").endswith("--teacher-until 0.9 --student-std zero")
     run = tmp_path / "study" / "fdn_finetune" / "seed0"
     run.mkdir(parents=True)
     (run / "run.json").write_text(json.dumps({"obs": "fdn", "env_kwargs": {}, "teacher_until": 0.5,
