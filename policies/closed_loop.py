@@ -458,11 +458,16 @@ def code_version() -> dict[str, Any]:
 
 
 def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """``write`` a temporary file beside ``path`` and rename it there: no partial file, and the umask's permissions
+    (not mkstemp's 0600: result directories get shared)."""
+    from estimator.episodes import umask_file_mode
+
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
         write(Path(tmp))
+        os.chmod(tmp, umask_file_mode())
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

@@ -4,6 +4,7 @@ degradation under estimator dropout (NaN / missing samples for 0.5 s, a source t
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -63,9 +64,19 @@ def test_estimator_dropout_degrades_gracefully(mode):
 
 
 def test_run_closed_loop_writes_tables_and_resumes(tmp_path):
+    """Tables, per-episode files, config and figures are written (with the umask's permissions, as any file: result
+    directories get shared), and a second run resumes without recomputing."""
+    import stat
+
     cfg = ClosedLoopConfig(rows=("sensor", "open_loop"), sessions=("soft", "stiff"), episodes=1,
                            episode_seconds=1.5)
-    results = run_closed_loop(cfg, tmp_path, progress=False)
+    old = os.umask(0o022)
+    try:
+        results = run_closed_loop(cfg, tmp_path, progress=False)
+    finally:
+        os.umask(old)
+    modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in tmp_path.rglob("*") if p.is_file()}
+    assert modes and all(m == 0o644 for m in modes.values()), modes
     assert len(results) == 4 and {r["row"] for r in results} == {"sensor", "open_loop"}
     files = sorted(p.name for p in (tmp_path / "episodes").glob("*.json"))
     assert files == ["open_loop__soft__0.json", "open_loop__stiff__0.json", "sensor__soft__0.json",
