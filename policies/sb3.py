@@ -505,7 +505,8 @@ def policy_vec_env(run_dir: str | Path, seed: int = EVAL_SEED_BASE, env_kwargs: 
     run_dir = Path(run_dir)
     config = load_run(run_dir)
     obs = source or config.obs
-    # a run without the std channel, or one trained on a deterministic source and run on another, gets std 0
+    # a run without the std channel, one fine-tuned with a zero student std, or one trained on a deterministic source
+    # and run on another, gets std 0
     zero_std = (not config.wrench_std or config.student_std == "zero"
                 or (source is not None and config.obs in DETERMINISTIC_SOURCES))
     venv = make_vec_env(config.env_id, obs, 1, seed, {**config.env_kwargs, **dict(env_kwargs or {})}, "dummy", None,
