@@ -293,6 +293,12 @@ class HandoverLearningRate:
         return value * (self.factor if 1.0 - float(progress_remaining) >= self.until else 1.0)
 
 
+def _evaluated_with_std(config: RunConfig) -> bool:
+    """Whether the run's policy is shown its own source's ``wrench_std`` in evaluation (not with ``wrench_std``
+    False, nor when it was fine-tuned with a zero student std)."""
+    return config.wrench_std and config.student_std == "own"
+
+
 def load_run(run_dir: str | Path) -> RunConfig:
     """The :class:`RunConfig` of ``run_dir`` (its ``run.json``)."""
     path = Path(run_dir) / "run.json"
@@ -428,7 +434,7 @@ def train_policy(
         venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", curriculum,
                             source="curriculum", wrench_std=wrench_std)
     eval_env = make_vec_env(env_id, obs, 1, EVAL_SEED_BASE + int(seed), env_kwargs, "dummy", None, source_kwargs,
-                            wrench_std=wrench_std and student_std == "own")
+                            wrench_std=_evaluated_with_std(config))
     if handover_lr != 1.0:
         base = algo_kwargs.get("learning_rate", 3e-4)  # SB3's default for PPO and SAC
         algo_kwargs["learning_rate"] = HandoverLearningRate(base, teacher_until, handover_lr)
@@ -507,8 +513,7 @@ def policy_vec_env(run_dir: str | Path, seed: int = EVAL_SEED_BASE, env_kwargs: 
     obs = source or config.obs
     # a run without the std channel, one fine-tuned with a zero student std, or one trained on a deterministic source
     # and run on another, gets std 0
-    zero_std = (not config.wrench_std or config.student_std == "zero"
-                or (source is not None and config.obs in DETERMINISTIC_SOURCES))
+    zero_std = not _evaluated_with_std(config) or (source is not None and config.obs in DETERMINISTIC_SOURCES)
     venv = make_vec_env(config.env_id, obs, 1, seed, {**config.env_kwargs, **dict(env_kwargs or {})}, "dummy", None,
                         config.source_kwargs if source is None else dict(source_kwargs or {}),
                         wrench_std=not zero_std)
