@@ -24,9 +24,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
+from issue7_candidate import install  # noqa: E402
 
 import fdn_env  # noqa: E402, F401  (registers the envs)
-from issue7_candidate import install  # noqa: E402
 
 
 def main() -> None:
