@@ -10,7 +10,10 @@ ranges, stiff > soft, the leave-one-out R² of the linear map [Δp, q] -> 1 Hz w
 the traverse phase the drum spends in contact (a bouncing drum adds 1-15 Hz energy by losing the cut). Targets
 (``fdn_env.fidelity.TARGETS`` and issue 7): HF 78-92 % (sensor and true), <= 15 Hz >= 90 %, max |f| 80-700 N and
 max |m| 20-200 Nm for every episode, LOO R² median >= 0.7 and every episode >= 0.4, in contact >= 95 % of every
-traverse.
+traverse. As a diagnostic (not an acceptance figure) it also prints the HF share and the raw <= 15 Hz share on the
+paper's Fig. 5 protocol: non-overlapping 5,000-step windows, each z-normalised, which leaves out variation slower
+than 50 s (the plunge's force hump, contact on/off) that DESIGN.md's whole-episode protocol counts as low-frequency
+energy.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from fdn_env.dataset import simulate_episode
-from fdn_env.fidelity import TARGETS, episode_figures, leave_one_out_r2
+from fdn_env.fidelity import PAPER_WINDOW, TARGETS, episode_figures, leave_one_out_r2
 from fdn_env.generate import default_specs
 
 
@@ -57,6 +60,11 @@ def _report(label, figs, r2):
     r2v = np.array(list(r2.values()))
     print(f"{label}: HF sensor {hf:.1%} true {hf_true:.1%} (target {lo_hf:.0%}-{hi_hf:.0%}); raw <= 15 Hz {b15:.1%} "
           f"(>= {TARGETS['below_15hz_share_min']:.0%})")
+    hf_w = _share(figs, "energy_le_1hz_win", "energy_gt_1hz_win")
+    hf_true_w = _share(figs, "energy_le_1hz_true_win", "energy_gt_1hz_true_win")
+    b15_w = 1.0 - _share(figs, "energy_le_15hz_raw_win", "energy_gt_15hz_raw_win")
+    print(f"  diagnostic, the paper's Fig. 5 protocol ({PAPER_WINDOW}-step windows, each z-normalised; not the "
+          f"acceptance figures): HF sensor {hf_w:.1%} true {hf_true_w:.1%}; raw <= 15 Hz {b15_w:.1%}")
     print(f"  max|f| soft {rng('max_force_n', items=soft)} stiff {rng('max_force_n', items=stiff)} N "
           f"(all in band: {f_ok}); max|m| soft {rng('max_moment_nm', items=soft)} "
           f"stiff {rng('max_moment_nm', items=stiff)} Nm (all in band: {m_ok}); stiff > soft: {stiffer}")

@@ -120,21 +120,32 @@ def _znorm(x: np.ndarray) -> np.ndarray:
     return (x - x.mean(axis=0)) / np.where(std > 0, std, 1.0)
 
 
-def band_energy(wrenches: Iterable[np.ndarray], fs_hz: float, split_hz: float) -> tuple[float, float]:
+def band_energy(
+    wrenches: Iterable[np.ndarray], fs_hz: float, split_hz: float, window: int | None = None
+) -> tuple[float, float]:
     """Energy of z-normalised channels at f <= ``split_hz`` and f > ``split_hz``, summed over arrays and channels.
 
     Args:
         wrenches: (N_i, C) arrays (one per episode) sampled at ``fs_hz``.
+        window: None (DESIGN.md's fidelity protocol): each array is z-normalised and transformed whole. A number of
+            samples: each array is cut into non-overlapping windows of that length (the remainder dropped; an array
+            shorter than one window counts whole), each z-normalised and transformed on its own — the paper's
+            Fig. 5 protocol (5,000-step windows), which leaves out variation slower than a window.
 
     Returns:
         ``(low, high)`` energies; shares are ``low / (low + high)`` etc.
     """
+    if window is not None and not (isinstance(window, int | np.integer) and window >= 2):
+        raise ValueError(f"band_energy: window must be None or an integer >= 2 samples, got {window!r}")
     low = high = 0.0
     for w in wrenches:
-        spectrum = np.abs(np.fft.rfft(_znorm(np.asarray(w, dtype=np.float64)), axis=0)) ** 2
-        freqs = np.fft.rfftfreq(w.shape[0], d=1.0 / fs_hz)
-        low += float(spectrum[freqs <= split_hz].sum())
-        high += float(spectrum[freqs > split_hz].sum())
+        w = np.asarray(w, dtype=np.float64)
+        n = w.shape[0] if window is None or w.shape[0] < window else int(window)
+        freqs = np.fft.rfftfreq(n, d=1.0 / fs_hz)
+        for start in range(0, w.shape[0] - n + 1, n):
+            spectrum = np.abs(np.fft.rfft(_znorm(w[start : start + n]), axis=0)) ** 2
+            low += float(spectrum[freqs <= split_hz].sum())
+            high += float(spectrum[freqs > split_hz].sum())
     return low, high
 
 

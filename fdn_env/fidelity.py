@@ -18,7 +18,7 @@ from fdn_env.dataset_stats import band_energy, episode_row, processed_wrench, ra
 
 __all__ = [
     "base_wrench", "processed_wrench", "traverse_contact_share", "episode_figures", "dataset_figures",
-    "leave_one_out_r2", "TARGETS",
+    "leave_one_out_r2", "TARGETS", "PAPER_WINDOW",
 ]
 
 #: acceptance bands of issue 3 (SI units)
@@ -37,6 +37,10 @@ TARGETS = {
     # more than 5 % of its traverse is bouncing, and the 1-15 Hz energy it adds is contact loss, not vibration
     "traverse_contact_min": 0.95,
 }
+
+
+#: window of the paper's Fig. 5 spectrum, samples (5,000 steps = 50 s at 100 Hz)
+PAPER_WINDOW = 5000
 
 
 def base_wrench(episode: Episode) -> np.ndarray:
@@ -66,8 +70,14 @@ def episode_figures(episode: Episode) -> dict:
     proc = processed_wrench(episode)
     row = episode_row(episode, wrench=proc)
     lo1, hi1 = band_energy([proc], fs, 1.0)
-    lo15, hi15 = band_energy([raw_base_wrench(episode)], fs, 15.0)
-    lo1_true, hi1_true = band_energy([lowpass(np.asarray(episode.extras["wrench_true_base"]), 15.0, fs)], fs, 1.0)
+    raw = raw_base_wrench(episode)
+    lo15, hi15 = band_energy([raw], fs, 15.0)
+    true = lowpass(np.asarray(episode.extras["wrench_true_base"]), 15.0, fs)
+    lo1_true, hi1_true = band_energy([true], fs, 1.0)
+    # the paper's Fig. 5 protocol (a diagnostic beside DESIGN.md's whole-episode figures): 5,000-step windows
+    lo1_w, hi1_w = band_energy([proc], fs, 1.0, window=PAPER_WINDOW)
+    lo1_true_w, hi1_true_w = band_energy([true], fs, 1.0, window=PAPER_WINDOW)
+    lo15_w, hi15_w = band_energy([raw], fs, 15.0, window=PAPER_WINDOW)
 
     def metres(mm: float | None) -> float:
         return float("nan") if mm is None else mm * 1e-3
@@ -90,6 +100,12 @@ def episode_figures(episode: Episode) -> dict:
         "energy_gt_15hz_raw": hi15,
         "energy_le_1hz_true": lo1_true,
         "energy_gt_1hz_true": hi1_true,
+        "energy_le_1hz_win": lo1_w,
+        "energy_gt_1hz_win": hi1_w,
+        "energy_le_1hz_true_win": lo1_true_w,
+        "energy_gt_1hz_true_win": hi1_true_w,
+        "energy_le_15hz_raw_win": lo15_w,
+        "energy_gt_15hz_raw_win": hi15_w,
         "traverse_contact_share": traverse_contact_share(episode),
     }
 
@@ -144,10 +160,19 @@ def dataset_figures(episodes: Sequence[Episode], test_names: Sequence[str] | Non
             r2[name] = _regression_r2(train, test[0])
     lo1_true = sum(p["energy_le_1hz_true"] for p in per)
     hi1_true = sum(p["energy_gt_1hz_true"] for p in per)
+
+    def share(key: str) -> float:
+        lo, hi = sum(p[f"energy_le_1hz{key}"] for p in per), sum(p[f"energy_gt_1hz{key}"] for p in per)
+        return hi / (lo + hi)
+
     return {
         "episodes": per,
         "hf_share": hi1 / (lo1 + hi1),
         "hf_share_true": hi1_true / (lo1_true + hi1_true),
+        "hf_share_windowed": share("_win"),
+        "hf_share_true_windowed": share("_true_win"),
+        "below_15hz_share_windowed": sum(p["energy_le_15hz_raw_win"] for p in per)
+        / sum(p["energy_le_15hz_raw_win"] + p["energy_gt_15hz_raw_win"] for p in per),
         "below_15hz_share": lo15 / (lo15 + hi15),
         "regression_r2": r2,
     }

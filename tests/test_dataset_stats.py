@@ -111,6 +111,23 @@ def test_band_energy_of_pure_tones():
     assert high / (low + high) == pytest.approx(0.5, abs=0.01)
 
 
+def test_windowed_band_energy_leaves_out_variation_slower_than_a_window():
+    """The paper's Fig. 5 protocol (z-normalised windows): a step between two levels (at 75 s of 200 s) with a 5 Hz
+    vibration on top is mostly low-frequency energy over the whole record, mostly vibration inside 50 s windows."""
+    t = np.arange(20000) / FS
+    level = np.where(t < 75.0, 0.0, 10.0)
+    w = (level + np.sin(2 * np.pi * 5.0 * t))[:, None]
+    low, high = band_energy([w], FS, 1.0)
+    assert high / (low + high) < 0.05
+    low, high = band_energy([w], FS, 1.0, window=5000)
+    assert 0.7 < high / (low + high) < 0.8  # three of four windows are vibration alone, one holds the step
+    # an array no longer than the window counts whole; the remainder beyond the last full window is dropped
+    assert band_energy([w], FS, 1.0, window=20000) == pytest.approx(band_energy([w], FS, 1.0))
+    assert band_energy([w[:12000]], FS, 1.0, window=5000) == pytest.approx(band_energy([w[:10000]], FS, 1.0, 5000))
+    with pytest.raises(ValueError, match="window"):
+        band_energy([w], FS, 1.0, window=1)
+
+
 def test_energy_spectrum_peaks_at_the_tone():
     t = np.arange(6000) / FS
     w = np.stack([np.sin(2 * np.pi * 7.0 * t)] * 6, axis=1)
