@@ -93,3 +93,14 @@ def test_default_dataset_hf_share(default_dataset):
     lo, hi = TARGETS["hf_share"]
     assert lo <= fig["hf_share"] <= hi, fig["hf_share"]
     assert lo <= fig["hf_share_true"] <= hi, fig["hf_share_true"]
+
+
+def test_the_hf_deficit_is_slower_than_the_papers_windows(default_dataset):
+    """The diagnostic beside the HF share: on the paper's Fig. 5 protocol (5,000-step windows, each z-normalised)
+    the sensor's HF share is in the paper's band, i.e. the whole-episode deficit is variation slower than 50 s (the
+    plunge's force hump, contact on/off), and the raw band limit holds there too."""
+    _, fig = default_dataset
+    lo, hi = TARGETS["hf_share"]
+    assert fig["hf_share_windowed"] > fig["hf_share"] + 0.05, fig["hf_share_windowed"]
+    assert lo <= fig["hf_share_windowed"] <= hi, fig["hf_share_windowed"]
+    assert fig["below_15hz_share_windowed"] >= TARGETS["below_15hz_share_min"], fig["below_15hz_share_windowed"]
