@@ -4,7 +4,8 @@
         [--acts="-1,-1;0,-1;-1,0"] [--params JSON] [--scale JSON] [--config JSON]
 
 ``--params`` / ``--scale`` as in ``docs/dev/issue7_candidate.py`` (sampled session parameters pinned or scaled);
-``--config`` is the env's ``sim_config`` (e.g. ``{"geometry": {"mount_zeta": 0.3}}``). For each action (seeds 11,
+``--config`` is the env's ``sim_config`` (e.g. ``{"geometry": {"mount_zeta": 0.3}}``), ``--env-kwargs`` other
+``Grinding-v0`` arguments (e.g. ``{"max_tool_speed": 0.0025}``). For each action (seeds 11,
 12, ... as ``benchmarks/bench_contact_fuzz.py`` numbers its constant actions) prints the largest and median drum
 speed (|Δ tool_position| / 10 ms), the F/T flange's largest speed, the mean and largest contact force and the
 99th-percentile drum speed per newton of mean force. ~5 s per action: a screen to run before the full benchmark
@@ -37,11 +38,13 @@ def main() -> None:
     parser.add_argument("--session", default="stiff")
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--acts", default="-1,-1;0,-1;-1,0", help='actions "x,z;x,z;..." in [-1, 1]')
+    parser.add_argument("--env-kwargs", type=json.loads, default={}, help='Grinding-v0 arguments, e.g. '
+                        '\'{"max_tool_speed": 0.0025}\'')
     args = parser.parse_args()
     install(args.params, args.scale, {})
     actions = [tuple(float(v) for v in s.split(",")) for s in args.acts.split(";")]
     env = gym.make("fdn_env/Grinding-v0", session=args.session, episode_seconds=args.seconds,
-                   sim_config=args.config or None)
+                   sim_config=args.config or None, **args.env_kwargs)
     for i, a in enumerate(actions):
         _, info = env.reset(seed=11 + i)
         prev = np.asarray(info["tool_position"], dtype=float)
