@@ -25,7 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from fdn_env.dataset import simulate_episode
-from fdn_env.fidelity import PAPER_WINDOW, TARGETS, episode_figures, leave_one_out_r2
+from fdn_env.fidelity import PAPER_WINDOW, TARGETS, episode_figures, leave_one_out_r2, pooled_share
 from fdn_env.generate import default_specs
 
 
@@ -35,17 +35,10 @@ def _one(spec):
     return ep, episode_figures(ep)
 
 
-def _share(figs, lo_key, hi_key):
-    """Share of the energy under ``hi_key`` (the band above the split), pooled over episodes and channels."""
-    lo = sum(f[lo_key] for f in figs)
-    hi = sum(f[hi_key] for f in figs)
-    return hi / (lo + hi)
-
-
 def _report(label, figs, r2):
-    hf = _share(figs, "energy_le_1hz", "energy_gt_1hz")
-    hf_true = _share(figs, "energy_le_1hz_true", "energy_gt_1hz_true")
-    b15 = 1.0 - _share(figs, "energy_le_15hz_raw", "energy_gt_15hz_raw")
+    hf = pooled_share(figs, "1hz")
+    hf_true = pooled_share(figs, "1hz_true")
+    b15 = 1.0 - pooled_share(figs, "15hz_raw")
     soft = [f for f in figs if f["session"] == "soft"]
     stiff = [f for f in figs if f["session"] == "stiff"]
 
@@ -60,9 +53,9 @@ def _report(label, figs, r2):
     r2v = np.array(list(r2.values()))
     print(f"{label}: HF sensor {hf:.1%} true {hf_true:.1%} (target {lo_hf:.0%}-{hi_hf:.0%}); raw <= 15 Hz {b15:.1%} "
           f"(>= {TARGETS['below_15hz_share_min']:.0%})")
-    hf_w = _share(figs, "energy_le_1hz_win", "energy_gt_1hz_win")
-    hf_true_w = _share(figs, "energy_le_1hz_true_win", "energy_gt_1hz_true_win")
-    b15_w = 1.0 - _share(figs, "energy_le_15hz_raw_win", "energy_gt_15hz_raw_win")
+    hf_w = pooled_share(figs, "1hz_win")
+    hf_true_w = pooled_share(figs, "1hz_true_win")
+    b15_w = 1.0 - pooled_share(figs, "15hz_raw_win")
     print(f"  diagnostic, the paper's Fig. 5 protocol ({PAPER_WINDOW}-step windows, each z-normalised; not the "
           f"acceptance figures): HF sensor {hf_w:.1%} true {hf_true_w:.1%}; raw <= 15 Hz {b15_w:.1%}")
     print(f"  max|f| soft {rng('max_force_n', items=soft)} stiff {rng('max_force_n', items=stiff)} N "

@@ -18,7 +18,7 @@ from fdn_env.dataset_stats import band_energy, episode_row, processed_wrench, ra
 
 __all__ = [
     "base_wrench", "processed_wrench", "traverse_contact_share", "episode_figures", "dataset_figures",
-    "leave_one_out_r2", "TARGETS", "PAPER_WINDOW",
+    "leave_one_out_r2", "pooled_share", "TARGETS", "PAPER_WINDOW",
 ]
 
 #: acceptance bands of issue 3 (SI units)
@@ -135,6 +135,14 @@ def _regression_r2(train: Sequence[Episode], test: Episode) -> float:
     return float(1.0 - sse / sst)
 
 
+def pooled_share(figures: Sequence[dict], band: str) -> float:
+    """Share of the energy above the split, pooled over episodes (and channels) of :func:`episode_figures` rows:
+    ``band`` names the key pair ``energy_le_<band>`` / ``energy_gt_<band>`` (e.g. ``"1hz"``, ``"15hz_raw_win"``)."""
+    lo = sum(f[f"energy_le_{band}"] for f in figures)
+    hi = sum(f[f"energy_gt_{band}"] for f in figures)
+    return hi / (lo + hi)
+
+
 def dataset_figures(episodes: Sequence[Episode], test_names: Sequence[str] | None = None) -> dict:
     """Per-episode figures, pooled energy shares and the Δp regression R² on held-out episodes.
 
@@ -143,10 +151,6 @@ def dataset_figures(episodes: Sequence[Episode], test_names: Sequence[str] | Non
         test_names: held-out episode names for the regression (default: the first episode of each session).
     """
     per = [episode_figures(e) for e in episodes]
-    lo1 = sum(p["energy_le_1hz"] for p in per)
-    hi1 = sum(p["energy_gt_1hz"] for p in per)
-    lo15 = sum(p["energy_le_15hz_raw"] for p in per)
-    hi15 = sum(p["energy_gt_15hz_raw"] for p in per)
     if test_names is None:
         seen: dict[str, str] = {}
         for e in episodes:
@@ -158,22 +162,14 @@ def dataset_figures(episodes: Sequence[Episode], test_names: Sequence[str] | Non
         train = [e for e in episodes if e.name not in test_names]
         if test and train:
             r2[name] = _regression_r2(train, test[0])
-    lo1_true = sum(p["energy_le_1hz_true"] for p in per)
-    hi1_true = sum(p["energy_gt_1hz_true"] for p in per)
-
-    def share(key: str) -> float:
-        lo, hi = sum(p[f"energy_le_1hz{key}"] for p in per), sum(p[f"energy_gt_1hz{key}"] for p in per)
-        return hi / (lo + hi)
-
     return {
         "episodes": per,
-        "hf_share": hi1 / (lo1 + hi1),
-        "hf_share_true": hi1_true / (lo1_true + hi1_true),
-        "hf_share_windowed": share("_win"),
-        "hf_share_true_windowed": share("_true_win"),
-        "below_15hz_share_windowed": sum(p["energy_le_15hz_raw_win"] for p in per)
-        / sum(p["energy_le_15hz_raw_win"] + p["energy_gt_15hz_raw_win"] for p in per),
-        "below_15hz_share": lo15 / (lo15 + hi15),
+        "hf_share": pooled_share(per, "1hz"),
+        "hf_share_true": pooled_share(per, "1hz_true"),
+        "below_15hz_share": 1.0 - pooled_share(per, "15hz_raw"),
+        "hf_share_windowed": pooled_share(per, "1hz_win"),
+        "hf_share_true_windowed": pooled_share(per, "1hz_true_win"),
+        "below_15hz_share_windowed": 1.0 - pooled_share(per, "15hz_raw_win"),
         "regression_r2": r2,
     }
 

@@ -37,7 +37,7 @@ import numpy as np  # noqa: E402
 import fdn_env.dataset as dataset  # noqa: E402
 import fdn_env.sim as sim  # noqa: E402
 from fdn_env.dataset_stats import _znorm, processed_wrench  # noqa: E402
-from fdn_env.fidelity import episode_figures, leave_one_out_r2  # noqa: E402
+from fdn_env.fidelity import episode_figures, leave_one_out_r2, pooled_share  # noqa: E402
 from fdn_env.generate import default_specs  # noqa: E402
 
 _SECTIONS = ("material", "tool", "plan")
@@ -99,10 +99,6 @@ def main() -> None:
     figs = [r[1] for r in res]
     low, high = sum(r[2] for r in res), sum(r[3] for r in res)
 
-    def share(lo_key, hi_key):
-        lo, hi = sum(f[lo_key] for f in figs), sum(f[hi_key] for f in figs)
-        return hi / (lo + hi)
-
     def span(key, scale=1.0, digits=0):
         v = [f[key] * scale for f in figs]
         return f"{min(v):.{digits}f}-{max(v):.{digits}f}"
@@ -111,8 +107,8 @@ def main() -> None:
     speeds = np.concatenate([r[4] for r in res])
     print(f"seed {args.seed}: HF {high.sum() / (low + high).sum():.1%} (per channel "
           + " ".join(f"{x:.2f}" for x in high / (low + high))
-          + f"), true {share('energy_le_1hz_true', 'energy_gt_1hz_true'):.1%}; raw <= 15 Hz "
-          f"{1 - share('energy_le_15hz_raw', 'energy_gt_15hz_raw'):.1%}")
+          + f"), true {pooled_share(figs, '1hz_true'):.1%}; raw <= 15 Hz "
+          f"{1 - pooled_share(figs, '15hz_raw'):.1%}")
     print(f"  max|f| {span('max_force_n')} N, max|m| {span('max_moment_nm')} Nm, d_x {span('d_x_m', 1e3)} mm, "
           f"d_z {span('d_z_m', 1e3, 1)} mm; LOO R² median {np.median(list(r2.values())):.2f}, min "
           f"{min(r2.values()):.2f} ({min(r2, key=r2.get)}); drum speed max {speeds.max():.2f} m/s, "
