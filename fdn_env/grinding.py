@@ -43,9 +43,12 @@ import numpy as np
 
 from fdn_env import kernels as _k
 
-__all__ = ["MaterialParams", "ToolParams", "GrindingModel", "strength_field"]
+__all__ = ["MaterialParams", "ToolParams", "GrindingModel", "strength_field", "DRUM_PATHS"]
 
 TWO_PI = 2.0 * math.pi
+#: where the cutting quadrature puts the drum centre within a physics step (``GrindingModel(drum_path=...)``):
+#: "hold" at its step-start position, "linear" moving along its last-step velocity (a first-order hold)
+DRUM_PATHS = ("hold", "linear")
 
 
 @dataclass(frozen=True)
@@ -162,11 +165,19 @@ class GrindingModel:
         x0: block start (min x) in the base frame, m.  length: block length along x, m.
         top: original surface height, m.  half_width_y: block half width in y (for :meth:`height_map`), m.
         dx: column width, m.
+        drum_path: where the picks' tip path puts the drum centre within a step (:data:`DRUM_PATHS`): ``"hold"``
+            keeps it at the position passed to :meth:`step` (the tip path jumps by v·h from step to step),
+            ``"linear"`` moves it from there along the velocity of the last step (a continuous tip path: a vibrating
+            drum's chip is resolved at a larger step).
     """
 
-    def __init__(self, x0: float, length: float, top: float, half_width_y: float = 0.1, dx: float = 0.5e-3):
+    def __init__(self, x0: float, length: float, top: float, half_width_y: float = 0.1, dx: float = 0.5e-3,
+                 drum_path: str = "hold"):
         if length <= 0 or dx <= 0:
             raise ValueError(f"GrindingModel: length and dx must be > 0, got {length}, {dx}")
+        if drum_path not in DRUM_PATHS:
+            raise ValueError(f"GrindingModel: drum_path must be one of {DRUM_PATHS}, got {drum_path!r}")
+        self.drum_path = drum_path
         self.x0_nominal = float(x0)
         self.top_nominal = float(top)
         self.length = float(length)
@@ -275,6 +286,7 @@ class GrindingModel:
         gp[_k.GP_SPEED_GRID] = 0.005
         gp[_k.GP_FLANK] = material.flank_damping
         gp[_k.GP_CLEARANCE] = material.clearance_angle
+        gp[_k.GP_DRUM_PATH] = float(DRUM_PATHS.index(self.drum_path))
         self._gp = gp
         gs = self._gs
         gs[_k.GS_REMOVED] = removed

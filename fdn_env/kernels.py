@@ -52,9 +52,9 @@ HS_N = 7
 # grinding parameters
 (GP_X0, GP_DX, GP_NX, GP_OMEGA, GP_WIDTH, GP_KC, GP_MC, GP_KTE, GP_KR, GP_KA, GP_H_EDGE, GP_PD, GP_N_STRIPS,
  GP_RADIUS, GP_PROTRUSION, GP_STIFFNESS, GP_BODY_DAMPING, GP_N_TEETH, GP_R_MAX, GP_LENGTH, GP_TOP, GP_SPEED_COV,
- GP_SPEED_TAU, GP_SLIP, GP_TORQUE_REF, GP_GAIN_MU, GP_GAIN_SIGMA, GP_SEED, GP_SPEED_GRID, GP_FLANK, GP_CLEARANCE
- ) = range(31)
-GP_N = 31
+ GP_SPEED_TAU, GP_SLIP, GP_TORQUE_REF, GP_GAIN_MU, GP_GAIN_SIGMA, GP_SEED, GP_SPEED_GRID, GP_FLANK, GP_CLEARANCE,
+ GP_DRUM_PATH) = range(32)
+GP_N = 32
 # grinding state
 GS_ANGLE, GS_REMOVED, GS_POSE_SET, GS_POSE_X, GS_POSE_Z = range(5)
 GS_WRENCH = 5  # (6,) last step-averaged wrench on the drum: force [N], moment about the drum centre [Nm], base
@@ -385,7 +385,11 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
     ``height`` / ``strength`` are (n_strips, n_x). The wrench (force [N], moment about the drum centre [Nm], base
     frame) goes to ``gs[GS_WRENCH:GS_WRENCH + 6]``. Nothing is counted in steps: each pick's force is a function of
     its angle, its tip path and the surface, integrated exactly over the arc it sweeps in the step (trapezoid with a
-    node at every column it crosses), so halving ``h`` only refines the time quadrature."""
+    node at every column it crosses), so halving ``h`` only refines the time quadrature.
+
+    ``gp[GP_DRUM_PATH]`` sets where the drum centre is while the picks sweep: 0 holds it at (cx, cz) for the whole
+    step (the tip path jumps by v·h between steps), 1 moves it along its last-step velocity (a first-order hold:
+    the tip path is continuous, so the chip of a vibrating drum is resolved at larger ``h``)."""
     if gs[GS_POSE_SET] == 0.0:
         gs[GS_POSE_SET] = 1.0
         gs[GS_POSE_X] = cx
@@ -415,6 +419,7 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
     nx = height.shape[1]
     x_end = x0 + (nx - 1) * dx
     wk = gp[GP_WIDTH] / gp[GP_N_STRIPS]
+    lin = gp[GP_DRUM_PATH]
     total = np.zeros(_N_ACC)
     f_prev = np.zeros(_N_ACC)
     f_new = np.zeros(_N_ACC)
@@ -433,12 +438,14 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
                 continue  # upper half: not cutting
         if a1 > HALF_PI:
             a1 = HALF_PI
+        a_start = u0 - TWO_PI * m1 - HALF_PI  # the pick's angle at the step start (below a0 for a new pass)
         if teeth[T_PASS, k] != m1:
             teeth[T_PASS, k] = m1
             teeth[T_GAIN, k] = _pass_gain(gp, k, m1)
         r = teeth[T_RADIUS, k]
-        xa = cx - r * math.sin(a0)  # the tip moves -x on the lower half: from xa down to xb
-        xb = cx - r * math.sin(a1)
+        cxm = cx + vx * 0.5 * h if lin else cx  # the centre at mid-step sets which columns the tip crosses
+        xa = cxm - r * math.sin(a0)  # the tip moves -x on the lower half: from xa down to xb
+        xb = cxm - r * math.sin(a1)
         if xa < x0 or xb > x_end:
             continue  # the swept arc is off the block
         j = int(teeth[T_STRIP, k])
@@ -448,34 +455,38 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
         pre = teeth[T_LAST_PRE, k]
         # exact shortcut: a tip whose lowest point on the swept arc stays above every surface node it can sample
         # (the columns around [xb, xa] and the pre-cut node) neither cuts nor loads; only the pass bookkeeping runs
-        live = _arc_may_cut(height, j, x0, dx, xa, xb, cz - r * (1.0 if a0 <= 0.0 <= a1 else
-                                                                max(math.cos(a0), math.cos(a1))), node, pre)
+        z_low = cz - abs(vz) * h if lin else cz  # the lowest the centre gets in the step
+        live = _arc_may_cut(height, j, x0, dx, xa, xb, z_low - r * (1.0 if a0 <= 0.0 <= a1 else
+                                                                 max(math.cos(a0), math.cos(a1))), node, pre)
         for c in range(_N_ACC):
             f_prev[c] = 0.0
         hit = False
         if live:
-            hit = _pick_sample(gp, teeth, height, strength, k, a0, cx, cz, vx, vz, vc, gain, node, pre, f_prev, 1.0)
+            ta = (a0 - a_start) / omega * lin  # time into the step, s
+            hit = _pick_sample(gp, teeth, height, strength, k, a0, cx + vx * ta, cz + vz * ta, vx, vz, vc, gain, node,
+                               pre, f_prev, 1.0)
         a_prev = a0
         i_hi = min(int(math.floor((xa - x0) / dx)), nx - 1)
         i_lo = max(int(math.floor((xb - x0) / dx)) + 1, 0)
         for i in range(i_hi, i_lo - 1, -1):  # columns crossed in the step, in the order the tip crosses them
-            si = (cx - (x0 + i * dx)) / r
+            si = (cxm - (x0 + i * dx)) / r
             if si <= -1.0 or si >= 1.0:
                 continue
             ai = math.asin(si)
             if ai <= a0 or ai > a1:
                 continue
             hi = height[j, i]
+            ti = (ai - a_start) / omega * lin
             if live:
                 for c in range(_N_ACC):
                     f_new[c] = 0.0
                 # the sample at the column, on the surface before this pick cuts it
-                hit |= _pick_sample(gp, teeth, height, strength, k, ai, cx, cz, vx, vz, vc, gain, -1, 0.0, f_new,
-                                    1.0)
+                hit |= _pick_sample(gp, teeth, height, strength, k, ai, cx + vx * ti, cz + vz * ti, vx, vz, vc, gain,
+                                    -1, 0.0, f_new, 1.0)
                 for c in range(_N_ACC):
                     total[c] += 0.5 * (f_prev[c] + f_new[c]) * (ai - a_prev)
                     f_prev[c] = f_new[c]
-                zi = cz - r * math.cos(ai)
+                zi = cz + vz * ti - r * math.cos(ai)
                 if hi > zi:  # cut the column down to the tip path
                     gs[GS_REMOVED] += (hi - zi) * dx * wk
                     height[j, i] = zi
@@ -487,7 +498,9 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
         if live:
             for c in range(_N_ACC):
                 f_new[c] = 0.0
-            hit |= _pick_sample(gp, teeth, height, strength, k, a1, cx, cz, vx, vz, vc, gain, node, pre, f_new, 1.0)
+            t1 = (a1 - a_start) / omega * lin
+            hit |= _pick_sample(gp, teeth, height, strength, k, a1, cx + vx * t1, cz + vz * t1, vx, vz, vc, gain, node,
+                                pre, f_new, 1.0)
             for c in range(_N_ACC):
                 total[c] += 0.5 * (f_prev[c] + f_new[c]) * (a1 - a_prev)
         if hit:

@@ -35,7 +35,7 @@ import numpy as np
 from estimator.episodes import DEFAULT_U_KIND
 from fdn_env import kernels as _k
 from fdn_env.arm_model import ArmGeometry, build_model, planar_forward, planar_inverse
-from fdn_env.grinding import GrindingModel
+from fdn_env.grinding import DRUM_PATHS, GrindingModel
 from fdn_env.hydraulics import HydraulicActuator, pack_actuators, unpack_actuators
 from fdn_env.sensors import Decimator, SensorSuite
 from fdn_env.sessions import SessionParams, sample_session
@@ -63,6 +63,10 @@ class SimConfig:
             gain (fraction of the valve's velocity gain).  max_ref_error: anti-windup bound on the reference, rad.
         deadband_blend: joint error over which the valve dead-band inverse is blended in, rad (a continuous
             inverse: a servo at rest on its reference does not bang between ± dead band).
+        drum_path: where the cutting quadrature puts the drum centre within a physics step
+            (:data:`fdn_env.grinding.DRUM_PATHS`): ``"hold"`` (the default: at its step-start position) or
+            ``"linear"`` (along its last-step velocity; the tip path is continuous and the cutting figures converge
+            faster in ``physics_dt``: README, "Step-size convergence").
         actuation_signal: what the J2–J4 pressure channels ``u`` report: ``"differential"`` (Δp = p_A − p_B, the
             paper's differential-pressure transducers) or ``"load"`` (the load pressure p_A − (A_B/A_A) p_B = F/A_A
             from two chamber transducers; equal to Δp for the vane wrist). Δp alone does not give an asymmetric
@@ -80,8 +84,11 @@ class SimConfig:
     max_ref_error: float = 0.02
     deadband_blend: float = 1e-3
     actuation_signal: str = "differential"
+    drum_path: str = "hold"
 
     def __post_init__(self) -> None:
+        if self.drum_path not in DRUM_PATHS:
+            raise ValueError(f"SimConfig.drum_path must be one of {DRUM_PATHS}, got {self.drum_path!r}")
         if self.actuation_signal not in ACTUATION_SIGNALS:
             raise ValueError(f"SimConfig.actuation_signal must be one of {ACTUATION_SIGNALS}, "
                              f"got {self.actuation_signal!r}")
@@ -189,7 +196,8 @@ class GrindingSimulator:
             "hfield_data": m.hfield_data.copy(),
         }
         g = self.geometry
-        self.grinding = GrindingModel(g.block_x0, g.block_x1 - g.block_x0, g.block_top, g.block_half_y)
+        self.grinding = GrindingModel(g.block_x0, g.block_x1 - g.block_x0, g.block_top, g.block_half_y,
+                                      drum_path=cfg.drum_path)
         self.decimator = Decimator(_N_CH, 1.0 / cfg.physics_dt)
         self._xdp = np.zeros(3)  # Δp transducer outputs (first-order lag state), Pa
         self._jac = np.zeros((3, self.model.nv))  # drum-site translational Jacobian and M⁻¹ Jᵀ (scratch)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fdn_env import kernels as _k
-from fdn_env.grinding import GrindingModel, MaterialParams, ToolParams, strength_field
+from fdn_env.grinding import DRUM_PATHS, GrindingModel, MaterialParams, ToolParams, strength_field
 from fdn_env.sessions import sample_session
 
 TOP = 0.12
@@ -410,6 +410,34 @@ def test_step_size_independence_of_forces_and_removal():
         assert m4[c] == pytest.approx(m1[c], rel=0.03), c
     rms = np.sqrt(np.mean(f1[250:, 0] ** 2))
     assert np.sqrt(np.mean((f4[250:, 0] - f1[250:, 0]) ** 2)) < 0.1 * rms  # the same 10 ms impulse history
+
+
+def _vibrating_cut(h, drum_path, seconds=3.0):
+    """Default drum, no process or flank damping, moving −x at 2 mm/s 6 mm deep with a 1.5 mm, 12 Hz vertical
+    vibration (~0.11 m/s peak, the drum speeds of a chattering cut); the centre passed at each step start, as the
+    simulator passes it. Returns the 10 ms tick-averaged |f| [N] after the first 0.5 s."""
+    g = GrindingModel(0.6, 0.5, TOP, 0.1, drum_path=drum_path)
+    cz0 = TOP - 0.006 + R
+    g.reset(MaterialParams(process_damping=0.0, flank_damping=0.0), ToolParams(), seed=3, precut=(1.08, 1.0, cz0))
+    n = int(round(seconds / h))
+    out = np.empty((n, 6))
+    for k in range(n):
+        t = k * h
+        out[k] = g.step(1.0 - 2e-3 * t, cz0 - 1.5e-3 * math.sin(2.0 * math.pi * 12.0 * t), h)
+    return np.linalg.norm(out.reshape(-1, int(round(0.01 / h)), 6).mean(axis=1)[50:, :3], axis=1)
+
+
+def test_a_linear_drum_path_resolves_a_vibrating_cut_at_the_default_step():
+    """Holding the drum at its step-start centre lags the tip path by half a step (0.06 mm at 0.11 m/s, as much as a
+    chip); moving it along its velocity within the step (``drum_path="linear"``) makes the 1 ms force history that of
+    a 16× finer step to within 2 %, several times closer than the hold, and both converge to the same cut."""
+    ref = {p: _vibrating_cut(62.5e-6, p) for p in DRUM_PATHS}
+    err = {p: np.sqrt(np.mean((_vibrating_cut(1e-3, p) - ref[p]) ** 2)) / np.sqrt(np.mean(ref[p] ** 2))
+           for p in DRUM_PATHS}
+    assert err["linear"] < 0.02 and err["linear"] < err["hold"] / 3.0, err
+    assert ref["linear"].mean() == pytest.approx(ref["hold"].mean(), rel=0.01)
+    with pytest.raises(ValueError, match="drum_path"):
+        GrindingModel(0.6, 0.5, TOP, 0.1, drum_path="spline")
 
 
 def test_random_events_do_not_depend_on_the_physics_step():

@@ -159,6 +159,8 @@ def test_config_validation():
         SimConfig.from_any({"bogus": 1})
     with pytest.raises(ValueError, match="multiple"):
         SimConfig.from_any({"physics_dt": 0.003})
+    with pytest.raises(ValueError, match="drum_path must be one of"):
+        SimConfig.from_any({"drum_path": "spline"})
     with pytest.raises(ValueError, match="session"):
         GrindingSimulator().reset(0, "medium")
 
