@@ -432,3 +432,22 @@ def test_session_dp_transducer_ranges_and_total_noise():
         r = np.array([suite.read(q, np.full(6, 2.0e6), w, 0.01)[1] for _ in range(4000)])
         assert r.std(0).mean() == pytest.approx(suite.dp_noise_rms(), rel=0.06)
         np.testing.assert_allclose(r.mean(0) - 2.0e6, suite.dp_offset, atol=4 * suite.dp_noise_rms() / math.sqrt(4000))
+
+
+def test_the_drum_path_option_reaches_the_cut_and_survives_pickling():
+    """``SimConfig(drum_path="linear")`` changes the cutting quadrature of a running simulator (not the default's
+    outputs), keeps the cut physical, and a pickled copy carries it on bit for bit."""
+    runs = {}
+    for path in ("hold", "linear"):
+        sim = GrindingSimulator({"drum_path": path})
+        sim.reset(3, "stiff", {"start": "slot"})
+        feed = np.array([-5e-3, -1e-3])  # into the slot's end wall, m/s
+        steps = [sim.step(sim.tool_velocity_to_valve(feed)) for _ in range(150)]
+        copy = pickle.loads(pickle.dumps(sim))
+        a, b = sim.step(sim.tool_velocity_to_valve(feed)), copy.step(copy.tool_velocity_to_valve(feed))
+        np.testing.assert_array_equal(a.wrench_true_base, b.wrench_true_base)
+        runs[path] = np.array([s.wrench_true_base for s in steps])
+        assert sim.grinding.drum_path == copy.grinding.drum_path == path
+    assert np.all(np.isfinite(runs["linear"])) and np.abs(runs["linear"][:, :3]).max() < 2000.0
+    assert np.linalg.norm(runs["linear"][:, :3], axis=1).max() > 20.0  # it cuts
+    assert not np.array_equal(runs["hold"], runs["linear"])
