@@ -1,18 +1,20 @@
 """Is the contact stable under any in-range action? (issue 7 acceptance figure)
 
     python benchmarks/bench_contact_fuzz.py [--fuzz 1000] [--seconds 3] [--constant-seconds 20]
+        [--config '{"drum_path": "linear"}']
 
 Part 1: ``Grinding-v0`` under each of 9 constant actions (corners, edge mid-points and centre of the action box)
 for ``--constant-seconds`` per session. Part 2: ``--fuzz`` episodes of ``--seconds`` with seeded random actions
 of four kinds (uniform, out of range ×3, bang-bang, push-down). Prints divergences, the largest drum speed seen on
 any step (and the F/T flange's, i.e. the arm's own motion without the elastomer tool mount's vibration), the largest
 contact force and whether any NaN reached an observation. Target: no divergence, drum speed
-≤ 0.2 m/s at every step, no NaN.
+≤ 0.2 m/s at every step, no NaN. ``--config`` (JSON) is every env's ``sim_config`` (a candidate physics setting).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -57,10 +59,12 @@ def main() -> None:
     parser.add_argument("--fuzz", type=int, default=1000, help="fuzzed episodes (default 1000)")
     parser.add_argument("--seconds", type=float, default=3.0, help="fuzzed episode length, s (default 3)")
     parser.add_argument("--constant-seconds", type=float, default=20.0, help="constant-action episodes, s")
+    parser.add_argument("--config", type=json.loads, default=None, help="SimConfig fields for every env, JSON")
     args = parser.parse_args()
     results = []
     for session in ("soft", "stiff"):
-        env = gym.make("fdn_env/Grinding-v0", session=session, episode_seconds=args.constant_seconds)
+        env = gym.make("fdn_env/Grinding-v0", session=session, episode_seconds=args.constant_seconds,
+                       sim_config=args.config)
         for i, a in enumerate(CONSTANT_ACTIONS):
             r = run_episode(env, 11 + i, lambda k, rng, a=a: np.array(a, dtype=np.float32))
             results.append(r)
@@ -81,7 +85,7 @@ def main() -> None:
             return np.array([rng.uniform(-1, 1), -1.0], dtype=np.float32)
         return act
 
-    env = gym.make("fdn_env/Grinding-v0", session="random", episode_seconds=args.seconds)
+    env = gym.make("fdn_env/Grinding-v0", session="random", episode_seconds=args.seconds, sim_config=args.config)
     fuzz = []
     for i in range(args.fuzz):
         fuzz.append(run_episode(env, 1000 + i, fuzz_action(kinds[i % len(kinds)])))

@@ -2,7 +2,7 @@
 generation time estimate.
 
     python benchmarks/bench_env.py [--steps 3000] [--pusher-steps 15000] [--rounds 5] [--gen-seconds 10]
-                                   [--workers 2]
+                                   [--workers 2] [--config '{"drum_path": "linear"}']
 
 Prints (one line each): Grinding-v0 steps/s with random tool-velocity actions; the same with the scripted
 operator driving from 3 s into a slot-start episode (the drum is cutting); Pusher-v5 steps/s; the ratios of both
@@ -10,12 +10,14 @@ to Pusher-v5 (issue 7 target: >= 0.3 while cutting); and the wall time of ``simu
 second per session, extrapolated to the default 12-episode dataset (the paper's 3948.7 s of robot time) on
 ``--workers`` processes.
 Single-threaded BLAS is forced, and the envs are timed in interleaved rounds (median per env), so a shared,
-busy machine slows them alike.
+busy machine slows them alike. ``--config`` (JSON) is the Grinding-v0 envs' ``sim_config`` and the dataset
+estimate's ``config`` (a candidate physics setting).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 
@@ -67,11 +69,13 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds (median reported)")
     parser.add_argument("--gen-seconds", type=float, default=10.0, help="simulated seconds per session to time")
     parser.add_argument("--workers", type=int, default=2, help="processes assumed for the dataset estimate")
+    parser.add_argument("--config", type=json.loads, default=None, help="SimConfig fields, JSON")
     args = parser.parse_args()
 
     envs = {
-        "grinding": gym.make("fdn_env/Grinding-v0", episode_seconds=60.0),
-        "operated": gym.make("fdn_env/Grinding-v0", episode_seconds=60.0, operator=True, warmup_seconds=3.0),
+        "grinding": gym.make("fdn_env/Grinding-v0", episode_seconds=60.0, sim_config=args.config),
+        "operated": gym.make("fdn_env/Grinding-v0", episode_seconds=60.0, operator=True, warmup_seconds=3.0,
+                             sim_config=args.config),
         "pusher": gym.make("Pusher-v5"),
     }
     steps = {"grinding": args.steps, "operated": args.steps, "pusher": args.pusher_steps}
@@ -89,7 +93,7 @@ def main() -> None:
     per_sim_second = []
     for i, session in enumerate(("soft", "stiff")):
         start = time.perf_counter()
-        episode = simulate_episode(seed=1000 + i, session=session, seconds=args.gen_seconds)
+        episode = simulate_episode(seed=1000 + i, session=session, seconds=args.gen_seconds, config=args.config)
         wall = time.perf_counter() - start
         per_sim_second.append(wall / episode.duration_s)
         print(
