@@ -420,6 +420,8 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
     x_end = x0 + (nx - 1) * dx
     wk = gp[GP_WIDTH] / gp[GP_N_STRIPS]
     lin = gp[GP_DRUM_PATH]
+    cxm = cx + vx * 0.5 * h if lin else cx  # the centre at mid-step sets which columns the tips cross
+    z_low = cz - abs(vz) * h if lin else cz  # the lowest the centre gets in the step
     total = np.zeros(_N_ACC)
     f_prev = np.zeros(_N_ACC)
     f_new = np.zeros(_N_ACC)
@@ -443,7 +445,6 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
             teeth[T_PASS, k] = m1
             teeth[T_GAIN, k] = _pass_gain(gp, k, m1)
         r = teeth[T_RADIUS, k]
-        cxm = cx + vx * 0.5 * h if lin else cx  # the centre at mid-step sets which columns the tip crosses
         xa = cxm - r * math.sin(a0)  # the tip moves -x on the lower half: from xa down to xb
         xb = cxm - r * math.sin(a1)
         if xa < x0 or xb > x_end:
@@ -455,7 +456,6 @@ def grinding_step(gp, gs, teeth, height, strength, cx, cz, h):
         pre = teeth[T_LAST_PRE, k]
         # exact shortcut: a tip whose lowest point on the swept arc stays above every surface node it can sample
         # (the columns around [xb, xa] and the pre-cut node) neither cuts nor loads; only the pass bookkeeping runs
-        z_low = cz - abs(vz) * h if lin else cz  # the lowest the centre gets in the step
         live = _arc_may_cut(height, j, x0, dx, xa, xb, z_low - r * (1.0 if a0 <= 0.0 <= a1 else
                                                                  max(math.cos(a0), math.cos(a1))), node, pre)
         for c in range(_N_ACC):
