@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import pickle
 
@@ -451,3 +452,32 @@ def test_the_drum_path_option_reaches_the_cut_and_survives_pickling():
     assert np.all(np.isfinite(runs["linear"])) and np.abs(runs["linear"][:, :3]).max() < 2000.0
     assert np.linalg.norm(runs["linear"][:, :3], axis=1).max() > 20.0  # it cuts
     assert not np.array_equal(runs["hold"], runs["linear"])
+
+
+def test_a_last_digit_change_of_the_physics_step_is_another_realisation_of_the_same_cut():
+    """The step-convergence benchmark's realisations run at ``h·(1 + r·2e-12)``. The simulator accepts that step; the
+    run starts out as the plain one (within 1e-6 of the force over the first 0.3 s: the step change does nothing
+    physical) and then departs from it (the cutting contact is chaotic, its differences grow ~10× per 0.1 s), so
+    by 1 s it is another realisation and the benchmark's realisation spread measures the statistics' scatter."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "benchmarks" / "bench_step_convergence.py"
+    spec = importlib.util.spec_from_file_location("bench_step_convergence", script)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    runs = []
+    for r in (0, 1):
+        sim = GrindingSimulator({"physics_dt": 1e-3 * (1.0 + r * bench.REALISATION_EPS)})
+        sim.reset(3, "stiff", {"start": "slot"})
+        feed = np.array([-5e-3, -1e-3])  # into the slot's end wall, m/s
+        runs.append(np.array([sim.step(sim.tool_velocity_to_valve(feed)).wrench_true_base for _ in range(100)]))
+    f = np.linalg.norm(runs[0][:, :3], axis=1)
+    diff = np.abs(runs[1] - runs[0])[:, :3].max(axis=1)
+    assert f[:30].max() > 10.0 and f.max() > 50.0  # it cuts from 0.15 s on
+    assert diff[:30].max() < 1e-6 * f.max()
+    assert diff[80:].max() > 0.01 * f.max()
+    bad = subprocess.run([sys.executable, str(script), "--realisations", "9"], capture_output=True, text=True,
+                         timeout=120)
+    assert bad.returncode != 0 and "--realisations must be 1–8" in bad.stderr
