@@ -74,7 +74,8 @@ T_N = 9
 # simulator scalars
 SS_T_PHYS, SS_PS, SS_RIPPLE, SS_RIPPLE_HZ, SS_H, SS_HOLD_DISP, SS_MAX_QVEL, SS_DP_ALPHA = range(8)
 SS_PB_COEF = 8  # (3,) actuation signal u = p_A - c p_B per hydraulic joint: c = 1 (Δp) or A_B / A_A (load pressure)
-SS_N = 11
+SS_DRUM_CURRENT = 11  # 1: the cut takes the drum centre at the step's own pose (site_xpos + h·J·q̇), 0: as read
+SS_N = 12
 # simulator indices
 ID_GRINDER, ID_DRUM_SITE, ID_FT_SITE = range(3)
 # tick outputs: filtered (18), true wrench base (6), dp true (6), contact, depth, diverged
@@ -575,8 +576,14 @@ def surface_clearance(gp, height, cx, cz):
 
 # ---------------------------------------------------------------------------------------------- simulator tick
 @njit(cache=True)
-def substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, qpos, qvel, qfrc, xfrc, site_xpos, xipos):
-    """Physics step ``k`` of a tick before ``mj_step``: hydraulic torques → ``qfrc``, cutting wrench → ``xfrc``."""
+def substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, qpos, qvel, qfrc, xfrc, site_xpos, xipos,
+                jac):
+    """Physics step ``k`` of a tick before ``mj_step``: hydraulic torques → ``qfrc``, cutting wrench → ``xfrc``.
+
+    ``site_xpos`` / ``xipos`` come from the forward pass inside the last ``mj_step``, which ran before it integrated:
+    they are the pose of the previous step, one step behind ``qpos``. With ``ss[SS_DRUM_CURRENT]`` the drum centre
+    is advanced to this step's pose with the drum site's translational Jacobian ``jac`` (3, nv; from the tick
+    start): x(q_k) = x(q_{k-1}) + h·J·q̇_k, exact to first order for MuJoCo's q_k = q_{k-1} + h·q̇_k."""
     h = ss[SS_H]
     ps = ss[SS_PS]
     if ss[SS_RIPPLE] != 0.0:
@@ -592,6 +599,17 @@ def substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, qpos, qv
     c0 = site_xpos[sid, 0]
     c1 = site_xpos[sid, 1]
     c2 = site_xpos[sid, 2]
+    rx = c0 - xipos[gid, 0]  # the drum centre's offset from the grinder's centre of mass (one pose: rigid)
+    ry = c1 - xipos[gid, 1]
+    rz = c2 - xipos[gid, 2]
+    if ss[SS_DRUM_CURRENT] != 0.0:
+        e0 = 0.0
+        e2 = 0.0
+        for i in range(qvel.shape[0]):
+            e0 += jac[0, i] * qvel[i]
+            e2 += jac[2, i] * qvel[i]
+        c0 += h * e0
+        c2 += h * e2
     grinding_step(gp, gs, teeth, height, strength, c0, c2, h)
     fx = gs[GS_WRENCH]
     fy = gs[GS_WRENCH + 1]
@@ -599,9 +617,6 @@ def substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, qpos, qv
     mx = gs[GS_WRENCH + 3]
     my = gs[GS_WRENCH + 4]
     mz = gs[GS_WRENCH + 5]
-    rx = c0 - xipos[gid, 0]
-    ry = c1 - xipos[gid, 1]
-    rz = c2 - xipos[gid, 2]
     xfrc[gid, 0] = fx
     xfrc[gid, 1] = fy
     xfrc[gid, 2] = fz
@@ -703,12 +718,12 @@ def finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss
 
 @njit(cache=True)
 def tick(fn, m_addr, d_addr, n_sub, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, sos, zf, xdp,
-         qpos, qvel, qfrc, xfrc, site_xpos, xipos, sensordata, act_force, frictionloss, out):
+         qpos, qvel, qfrc, xfrc, site_xpos, xipos, sensordata, act_force, frictionloss, jac, out):
     """One control tick: ``n_sub`` × (:func:`substep_pre`, ``mj_step`` at address ``fn``, :func:`substep_post`),
     then :func:`finish_tick`."""
     for k in range(n_sub):
         substep_pre(k, u, ss, ids, hp, hs, gp, gs, teeth, height, strength, qpos, qvel, qfrc, xfrc, site_xpos,
-                    xipos)
+                    xipos, jac)
         _call_mj_step(fn, m_addr, d_addr)
         substep_post(k, n_sub, ss, hs, gs, sensordata, act_force, sos, zf, xdp, out)
     finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss, out)

@@ -40,10 +40,12 @@ from fdn_env.hydraulics import HydraulicActuator, pack_actuators, unpack_actuato
 from fdn_env.sensors import Decimator, SensorSuite
 from fdn_env.sessions import SessionParams, sample_session
 
-__all__ = ["SimConfig", "SimStep", "GrindingSimulator", "ACTUATION_SIGNALS", "U_KINDS"]
+__all__ = ["SimConfig", "SimStep", "GrindingSimulator", "ACTUATION_SIGNALS", "DRUM_POSITIONS", "U_KINDS"]
 
 #: what the J2–J4 pressure channels can report (``SimConfig.actuation_signal``)
 ACTUATION_SIGNALS = ("differential", "load")
+#: which pose of the drum centre the cutting kernel takes for a physics step (``SimConfig.drum_position``)
+DRUM_POSITIONS = ("previous", "current")
 #: the episode metadata's ``u_kind`` for each
 U_KINDS = {"differential": DEFAULT_U_KIND, "load": "load_pressure_pa"}
 
@@ -67,6 +69,12 @@ class SimConfig:
             (:data:`fdn_env.grinding.DRUM_PATHS`): ``"hold"`` (the default: at its step-start position) or
             ``"linear"`` (along its last-step velocity; the tip path is continuous and the cutting figures converge
             faster in ``physics_dt``: README, "Step-size convergence").
+        drum_position: the drum centre the cut starts each physics step from (:data:`DRUM_POSITIONS`).
+            ``"current"`` is the step's own pose. ``"previous"`` (the default until the next physics batch is
+            regenerated, so the shipped dataset and figures stay reproducible) is MuJoCo's ``site_xpos`` as read
+            after ``mj_step``: the pose *before* that step integrated, one physics step (0.05–0.3 mm at the drum's
+            vibration speeds) behind the arm. That delay sits inside the regenerative and damping loops and makes
+            the stiff cut's force depend on ``physics_dt`` (README, "Step-size convergence").
         actuation_signal: what the J2–J4 pressure channels ``u`` report: ``"differential"`` (Δp = p_A − p_B, the
             paper's differential-pressure transducers) or ``"load"`` (the load pressure p_A − (A_B/A_A) p_B = F/A_A
             from two chamber transducers; equal to Δp for the vane wrist). Δp alone does not give an asymmetric
@@ -85,10 +93,13 @@ class SimConfig:
     deadband_blend: float = 1e-3
     actuation_signal: str = "differential"
     drum_path: str = "hold"
+    drum_position: str = "previous"
 
     def __post_init__(self) -> None:
         if self.drum_path not in DRUM_PATHS:
             raise ValueError(f"SimConfig.drum_path must be one of {DRUM_PATHS}, got {self.drum_path!r}")
+        if self.drum_position not in DRUM_POSITIONS:
+            raise ValueError(f"SimConfig.drum_position must be one of {DRUM_POSITIONS}, got {self.drum_position!r}")
         if self.actuation_signal not in ACTUATION_SIGNALS:
             raise ValueError(f"SimConfig.actuation_signal must be one of {ACTUATION_SIGNALS}, "
                              f"got {self.actuation_signal!r}")
@@ -212,6 +223,7 @@ class GrindingSimulator:
         self._ids = np.array([self._gid, self._drum_sid, self._ft_sid], dtype=np.int64)
         self._ss = np.zeros(_k.SS_N)
         self._ss[_k.SS_H] = cfg.physics_dt
+        self._ss[_k.SS_DRUM_CURRENT] = float(cfg.drum_position == "current")
         self._ss[_k.SS_MAX_QVEL] = cfg.max_joint_speed
         self._out = np.zeros(_k.OUT_N)
         # valve mapping parameters and state (joint reference, valve gain, dead-band compensation), packed
@@ -247,7 +259,7 @@ class GrindingSimulator:
         self._d_addr = int(d._address)
         # persistent views of the MuJoCo buffers the tick kernel reads and writes
         self._mj_views = (d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.site_xpos, d.xipos, d.sensordata,
-                          d.actuator_force, m.dof_frictionloss)
+                          d.actuator_force, m.dof_frictionloss, self._jac)
         # valve-mapping state inside the packed parameters (joint reference, valve gain, dead-band compensation)
         self._qref = vm[_k.VM_QREF:_k.VM_QREF + 3]
         self._valve_gain = vm[_k.VM_GAIN:_k.VM_GAIN + 3]
@@ -469,7 +481,8 @@ class GrindingSimulator:
         else:  # only where the C entry point of mj_step cannot be located (same results, slower)
             m = self.model
             for k in range(self.n_sub):
-                _k.substep_pre(k, *args[1:], d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.site_xpos, d.xipos)
+                _k.substep_pre(k, *args[1:], d.qpos, d.qvel, d.qfrc_applied, d.xfrc_applied, d.site_xpos, d.xipos,
+                               self._jac)
                 mujoco.mj_step(m, d)
                 _k.substep_post(k, self.n_sub, self._ss, self._hs, g._gs, d.sensordata, d.actuator_force, dec.sos,
                                 dec.state, self._xdp, self._out)

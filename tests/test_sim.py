@@ -14,7 +14,7 @@ from fdn_env import kernels as _k
 from fdn_env.arm_model import ArmGeometry, build_model, planar_forward, planar_inverse, planar_jacobian
 from fdn_env.sensors import Decimator, SensorSuite
 from fdn_env.sessions import sample_session
-from fdn_env.sim import GrindingSimulator, SimConfig
+from fdn_env.sim import DRUM_POSITIONS, GrindingSimulator, SimConfig
 
 N_ARM = 6  # arm joints J1..J6; the tool mount's six joints follow in qpos/qvel
 MOUNT = ("mount_x", "mount_y", "mount_z", "mount_rx", "mount_ry", "mount_rz")
@@ -481,3 +481,33 @@ def test_a_last_digit_change_of_the_physics_step_is_another_realisation_of_the_s
     bad = subprocess.run([sys.executable, str(script), "--realisations", "9"], capture_output=True, text=True,
                          timeout=120)
     assert bad.returncode != 0 and "--realisations must be 1–8" in bad.stderr
+
+
+def test_the_current_drum_position_is_the_pose_mujoco_steps_from():
+    """``mj_step`` runs its forward pass before it integrates, so ``site_xpos`` read after it is the pose of the
+    step before. With ``drum_position="current"`` each physics step cuts from its own drum centre: after a tick the
+    kernel's last centre equals the pose MuJoCo stepped from (within 1 µm while the drum vibrates in the cut); with
+    ``"previous"`` it trails that pose by one step's travel, h·v."""
+    lags = {}
+    for position in DRUM_POSITIONS:
+        sim = GrindingSimulator({"drum_position": position})
+        sim.reset(3, "stiff", {"start": "slot"})
+        feed = np.array([-5e-3, -1e-3])  # into the slot's end wall, m/s
+        gs, sid, h = sim.grinding._gs, sim._drum_sid, sim.config.physics_dt
+        lag, travel = [], []
+        for _ in range(150):
+            step = sim.step(sim.tool_velocity_to_valve(feed))
+            site = sim.data.site_xpos[sid]
+            lag.append(np.hypot(site[0] - gs[_k.GS_POSE_X], site[2] - gs[_k.GS_POSE_Z]))
+            travel.append(h * np.hypot(gs[_k.GS_VX], gs[_k.GS_VZ]))
+        assert np.linalg.norm(step.wrench_true_base[:3]) > 10.0  # it cuts
+        lags[position] = (np.array(lag), np.array(travel))
+    lag, travel = lags["current"]
+    assert lag.max() < 1e-6 < travel.max()
+    lag_prev, travel = lags["previous"]
+    moving = travel > 1e-6
+    assert moving.sum() > 20
+    assert np.median(lag_prev[moving]) > 10.0 * lag.max()
+    assert 0.5 < np.median(lag_prev[moving]) / np.median(travel[moving]) < 2.0  # one step of travel
+    with pytest.raises(ValueError, match="drum_position"):
+        SimConfig(drum_position="next")
