@@ -511,3 +511,23 @@ def test_the_current_drum_position_is_the_pose_mujoco_steps_from():
     assert 0.5 < np.median(lag_prev[moving]) / np.median(travel[moving]) < 2.0  # one step of travel
     with pytest.raises(ValueError, match="drum_position"):
         SimConfig(drum_position="next")
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_stiff_cut_converges_in_the_physics_step_from_the_current_drum_pose(seed):
+    """A short case of the step-convergence benchmark (15 s stiff slot episodes, h = 1 and 0.25 ms): from the step's
+    own drum pose the mean contact force agrees within 10 %; from the previous step's pose (the one-step delay
+    ``drum_position="previous"`` keeps for the shipped dataset) the 1 ms cut is over 12 % too strong."""
+    from fdn_env.dataset import simulate_episode
+
+    def mean_force(position, h):
+        ep = simulate_episode(seed, "stiff", seconds=15.0, config={"physics_dt": h, "drum_position": position})
+        f = np.linalg.norm(ep.extras["wrench_true_base"][:, :3], axis=1)
+        contact = ep.extras["contact"]
+        assert contact.mean() > 0.3  # the slot start cuts from the first seconds
+        return f[contact].mean()
+
+    current = mean_force("current", 2.5e-4) / mean_force("current", 1e-3)
+    previous = mean_force("previous", 2.5e-4) / mean_force("previous", 1e-3)
+    assert abs(current - 1.0) < 0.1
+    assert previous < 0.88
