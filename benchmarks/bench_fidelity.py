@@ -1,6 +1,6 @@
 """Fidelity of the simulator against the paper's real data, over several default datasets (issue 7 acceptance).
 
-    python benchmarks/bench_fidelity.py [--seeds 0 1 2 3] [--workers 2]
+    python benchmarks/bench_fidelity.py [--seeds 0 1 2 3] [--workers 2] [--config '{"drum_position": "current"}']
 
 For each base seed, simulates the default 12-episode dataset (``fdn_env.generate.default_specs``: 6 soft + 6 stiff,
 plan-driven durations, the episodes ``fdn simulate --seed K`` writes) and prints, per dataset and pooled over all of
@@ -13,12 +13,13 @@ max |m| 20-200 Nm for every episode, LOO R² median >= 0.7 and every episode >= 
 traverse. As a diagnostic (not an acceptance figure) it also prints the HF share and the raw <= 15 Hz share on the
 paper's Fig. 5 protocol: non-overlapping 5,000-step windows, each z-normalised, which leaves out variation slower
 than 50 s (the plunge's force hump, contact on/off) that DESIGN.md's whole-episode protocol counts as low-frequency
-energy.
+energy. ``--config`` (JSON) is merged into every episode's ``SimConfig`` (a candidate physics setting).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -29,8 +30,9 @@ from fdn_env.fidelity import PAPER_WINDOW, TARGETS, episode_figures, leave_one_o
 from fdn_env.generate import default_specs
 
 
-def _one(spec):
-    ep = simulate_episode(seed=spec.seed, session=spec.session, seconds=spec.seconds)
+def _one(job):
+    spec, config = job
+    ep = simulate_episode(seed=spec.seed, session=spec.session, seconds=spec.seconds, config=config)
     ep.metadata["name"] = spec.name
     return ep, episode_figures(ep)
 
@@ -74,13 +76,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--config", type=json.loads, default=None,
+                        help='SimConfig fields merged into every episode, JSON, e.g. \'{"drum_position": "current"}\'')
     args = parser.parse_args()
+    if args.config is not None and not isinstance(args.config, dict):
+        parser.error(f"--config must be a JSON object, got {args.config!r}")
     all_figs, all_r2 = [], {}
     t0 = time.perf_counter()
     for seed in args.seeds:
         specs = default_specs(seed=seed)
         with ProcessPoolExecutor(args.workers) as ex:
-            results = list(ex.map(_one, specs))
+            results = list(ex.map(_one, [(spec, args.config) for spec in specs]))
         episodes = [r[0] for r in results]
         figs = [r[1] for r in results]
         r2 = leave_one_out_r2(episodes)
