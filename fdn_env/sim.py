@@ -211,7 +211,7 @@ class GrindingSimulator:
                                       drum_path=cfg.drum_path)
         self.decimator = Decimator(_N_CH, 1.0 / cfg.physics_dt)
         self._xdp = np.zeros(3)  # Δp transducer outputs (first-order lag state), Pa
-        self._jac = np.zeros((3, self.model.nv))  # drum-site translational Jacobian and M⁻¹ Jᵀ (scratch)
+        self._jac = np.zeros((3, self.model.nv))  # drum-site Jacobian (tick start; read by the tick)
         self._jac_sol = np.zeros((3, self.model.nv))
         self._app_scratch = np.zeros((3, 3))
         self.session_params: SessionParams | None = None

@@ -502,6 +502,9 @@ def test_the_current_drum_position_is_the_pose_mujoco_steps_from():
             travel.append(h * np.hypot(gs[_k.GS_VX], gs[_k.GS_VZ]))
         assert np.linalg.norm(step.wrench_true_base[:3]) > 10.0  # it cuts
         lags[position] = (np.array(lag), np.array(travel))
+        copy = pickle.loads(pickle.dumps(sim))  # the option and the Jacobian the kernel reads travel with a copy
+        a, b = sim.step(sim.tool_velocity_to_valve(feed)), copy.step(copy.tool_velocity_to_valve(feed))
+        np.testing.assert_array_equal(a.wrench_true_base, b.wrench_true_base)
     lag, travel = lags["current"]
     assert lag.max() < 1e-6 < travel.max()
     lag_prev, travel = lags["previous"]
