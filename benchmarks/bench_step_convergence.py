@@ -35,7 +35,8 @@ def hf_share(wrench: np.ndarray, fs_hz: float = 100.0) -> float:
     x = (wrench - wrench.mean(0)) / np.maximum(wrench.std(0), 1e-12)
     power = np.abs(np.fft.rfft(x, axis=0)) ** 2
     freq = np.fft.rfftfreq(len(x), 1.0 / fs_hz)
-    return float(power[freq > 1.0].sum() / power.sum())
+    total = power.sum()
+    return float(power[freq > 1.0].sum() / total) if total > 0.0 else float("nan")  # nan: no wrench at all
 
 
 FIGURES = ("mean_f_contact_N", "p99_f_N", "hf_share", "removed_cm3")
@@ -98,9 +99,7 @@ def main() -> None:
         with ProcessPoolExecutor(args.workers) as pool:
             results = list(pool.map(_timed_figures, jobs))
     else:
-        results = []
-        for job in jobs:  # serial: print each case as it finishes
-            results.append(_timed_figures(job))
+        results = [_timed_figures(job) for job in jobs]
     worst = worst_single = worst_spread = 0.0
     it = iter(results)
     for session, seed in cases:
