@@ -85,7 +85,8 @@ OUT_DP = 24
 OUT_CONTACT = 30
 OUT_DEPTH = 31
 OUT_DIVERGED = 32
-OUT_N = 33
+OUT_DRUM = 33  # (3,) the drum centre at the tick's end, base frame, m (the pose the cut took: SS_DRUM_CURRENT)
+OUT_N = 36
 
 _N_BODY = 11  # drum-body contact samples over the lower arc |a| <= 1.25 rad
 # their angles' sines and cosines (constant: computed once, not in every physics step)
@@ -661,8 +662,12 @@ def substep_post(k, n_sub, ss, hs, gs, sensordata, act_force, sos, zf, xdp, out)
 
 
 @njit(cache=True)
-def finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss, out):
-    """End of a tick: seal friction → ``frictionloss``, the SimStep truths and the divergence flag → ``out``."""
+def finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss, jac, out):
+    """End of a tick: seal friction → ``frictionloss``, the SimStep truths and the divergence flag → ``out``.
+
+    The drum centre (``OUT_DRUM``, and the contact and depth flags taken from it) is the pose the cut takes: with
+    ``ss[SS_DRUM_CURRENT]`` that of the final ``qpos`` (``site_xpos`` advanced by h·J·q̇, as in
+    :func:`substep_pre`), else ``site_xpos`` as read (one physics step behind ``qpos``)."""
     nc = 18
     for j in range(3):
         frictionloss[1 + j] = seal_friction(hp[j], hs[j], qpos[1 + j], qvel[1 + j])
@@ -689,7 +694,23 @@ def finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss
     out[OUT_DP + 4] = out[OUT_Y + 10] / hd
     out[OUT_DP + 5] = out[OUT_Y + 11] / hd
     cx = site_xpos[dsid, 0]
+    cy = site_xpos[dsid, 1]
     cz = site_xpos[dsid, 2]
+    if ss[SS_DRUM_CURRENT] != 0.0:
+        e0 = 0.0
+        e1 = 0.0
+        e2 = 0.0
+        for i in range(qvel.shape[0]):
+            e0 += jac[0, i] * qvel[i]
+            e1 += jac[1, i] * qvel[i]
+            e2 += jac[2, i] * qvel[i]
+        h = ss[SS_H]
+        cx += h * e0
+        cy += h * e1
+        cz += h * e2
+    out[OUT_DRUM] = cx
+    out[OUT_DRUM + 1] = cy
+    out[OUT_DRUM + 2] = cz
     out[OUT_CONTACT] = 1.0 if surface_clearance(gp, height, cx, cz) < 0.1e-3 else 0.0
     if gp[GP_X0] <= cx <= gp[GP_X0] + gp[GP_LENGTH]:
         out[OUT_DEPTH] = max(0.0, gp[GP_TOP] - (cz - gp[GP_RADIUS]))
@@ -726,7 +747,7 @@ def tick(fn, m_addr, d_addr, n_sub, u, ss, ids, hp, hs, gp, gs, teeth, height, s
                     xipos, jac)
         _call_mj_step(fn, m_addr, d_addr)
         substep_post(k, n_sub, ss, hs, gs, sensordata, act_force, sos, zf, xdp, out)
-    finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss, out)
+    finish_tick(ss, ids, hp, hs, gp, height, qpos, qvel, site_xpos, frictionloss, jac, out)
 
 
 # ---------------------------------------------------------------------------------------------- valve mapping

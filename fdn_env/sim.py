@@ -74,7 +74,8 @@ class SimConfig:
             regenerated, so the shipped dataset and figures stay reproducible) is MuJoCo's ``site_xpos`` as read
             after ``mj_step``: the pose *before* that step integrated, one physics step (0.05–0.3 mm at the drum's
             vibration speeds) behind the arm. That delay sits inside the regenerative and damping loops and makes
-            the stiff cut's force depend on ``physics_dt`` (README, "Step-size convergence").
+            the stiff cut's force depend on ``physics_dt`` (README, "Step-size convergence"). The recorded
+            ``SimStep.tool_position`` and the ``contact`` / ``depth`` flags take the same pose.
         actuation_signal: what the J2–J4 pressure channels ``u`` report: ``"differential"`` (Δp = p_A − p_B, the
             paper's differential-pressure transducers) or ``"load"`` (the load pressure p_A − (A_B/A_A) p_B = F/A_A
             from two chamber transducers; equal to Δp for the vane wrist). Δp alone does not give an asymmetric
@@ -365,6 +366,7 @@ class GrindingSimulator:
         self._xdp[:] = [a.pressure_a - c * a.pressure_b for a, c in zip(self.actuators, coef, strict=True)]
         self._ss[_k.SS_DP_ALPHA] = -math.expm1(-2.0 * math.pi * sp.sensors.dp_bandwidth_hz * self.config.physics_dt)
         n_pre = int(round(self.config.preroll_s / self.dt))
+        self._out[_k.OUT_DRUM:_k.OUT_DRUM + 3] = d.site_xpos[self._drum_sid]  # the settled pose (no pre-roll)
         for _ in range(n_pre):
             self._advance(self.tool_velocity_to_valve(np.zeros(2)))
         self._removed0 = self.grinding.removed_volume  # pre-cut slot volume is not counted
@@ -487,7 +489,7 @@ class GrindingSimulator:
                 _k.substep_post(k, self.n_sub, self._ss, self._hs, g._gs, d.sensordata, d.actuator_force, dec.sos,
                                 dec.state, self._xdp, self._out)
             _k.finish_tick(self._ss, self._ids, self._hp, self._hs, g._gp, g.height,
-                           d.qpos, d.qvel, d.site_xpos, m.dof_frictionloss, self._out)
+                           d.qpos, d.qvel, d.site_xpos, m.dof_frictionloss, self._jac, self._out)
         self._actuators_stale = True  # the packed state moved on; ``actuators`` re-syncs when read
 
     def _settled_pose(self, cx: float, cz: float) -> np.ndarray:
@@ -557,7 +559,7 @@ class GrindingSimulator:
             bool(out[_k.OUT_CONTACT] != 0.0),
             float(self.grinding.removed_volume - self._removed0),
             float(out[_k.OUT_DEPTH]),
-            xpos[self._drum_sid].copy(),
+            out[_k.OUT_DRUM:_k.OUT_DRUM + 3].copy(),
             d.qvel[:6].copy(),
             False,
             float(qpos[1] + qpos[2] + qpos[3]),

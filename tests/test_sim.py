@@ -486,22 +486,28 @@ def test_a_last_digit_change_of_the_physics_step_is_another_realisation_of_the_s
 def test_the_current_drum_position_is_the_pose_mujoco_steps_from():
     """``mj_step`` runs its forward pass before it integrates, so ``site_xpos`` read after it is the pose of the
     step before. With ``drum_position="current"`` each physics step cuts from its own drum centre: after a tick the
-    kernel's last centre equals the pose MuJoCo stepped from (within 1 µm while the drum vibrates in the cut); with
-    ``"previous"`` it trails that pose by one step's travel, h·v."""
-    lags = {}
+    kernel's last centre equals the pose MuJoCo stepped from (within 1 µm while the drum vibrates in the cut), and the
+    recorded ``tool_position`` is the kinematics of the final joint state (within 3 µm); with ``"previous"`` both trail that pose
+    by one step's travel, h·v."""
+    lags, tool_lags = {}, {}
     for position in DRUM_POSITIONS:
         sim = GrindingSimulator({"drum_position": position})
         sim.reset(3, "stiff", {"start": "slot"})
         feed = np.array([-5e-3, -1e-3])  # into the slot's end wall, m/s
         gs, sid, h = sim.grinding._gs, sim._drum_sid, sim.config.physics_dt
-        lag, travel = [], []
+        lag, travel, tool_lag = [], [], []
+        kin = mujoco.MjData(sim.model)
         for _ in range(150):
             step = sim.step(sim.tool_velocity_to_valve(feed))
             site = sim.data.site_xpos[sid]
             lag.append(np.hypot(site[0] - gs[_k.GS_POSE_X], site[2] - gs[_k.GS_POSE_Z]))
             travel.append(h * np.hypot(gs[_k.GS_VX], gs[_k.GS_VZ]))
+            kin.qpos[:] = sim.data.qpos
+            mujoco.mj_kinematics(sim.model, kin)
+            tool_lag.append(np.linalg.norm(step.tool_position - kin.site_xpos[sid]))
         assert np.linalg.norm(step.wrench_true_base[:3]) > 10.0  # it cuts
         lags[position] = (np.array(lag), np.array(travel))
+        tool_lags[position] = np.array(tool_lag)
         copy = pickle.loads(pickle.dumps(sim))  # the option and the Jacobian the kernel reads travel with a copy
         a, b = sim.step(sim.tool_velocity_to_valve(feed)), copy.step(copy.tool_velocity_to_valve(feed))
         np.testing.assert_array_equal(a.wrench_true_base, b.wrench_true_base)
@@ -512,6 +518,8 @@ def test_the_current_drum_position_is_the_pose_mujoco_steps_from():
     assert moving.sum() > 20
     assert np.median(lag_prev[moving]) > 10.0 * lag.max()
     assert 0.5 < np.median(lag_prev[moving]) / np.median(travel[moving]) < 2.0  # one step of travel
+    assert tool_lags["current"].max() < 3e-6  # first order in h: the Jacobian is the tick start's
+    assert np.median(tool_lags["previous"][moving]) > 10.0 * tool_lags["current"].max()
     with pytest.raises(ValueError, match="drum_position"):
         SimConfig(drum_position="next")
 
