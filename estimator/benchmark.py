@@ -247,9 +247,32 @@ def code_version() -> dict[str, str]:
 
 
 def data_fingerprint(data_dir: str | os.PathLike[str]) -> str:
-    """SHA-256 of the dataset's ``manifest.json`` (names, sizes, seeds and simulator fingerprint of every episode)."""
-    manifest = Path(data_dir) / "manifest.json"
-    return hashlib.sha256(manifest.read_bytes()).hexdigest() if manifest.is_file() else "no-manifest"
+    """SHA-256 of the dataset's content: each episode's name and file bytes, in the manifest's order.
+
+    Not of ``manifest.json`` itself, whose wall times, worker count and code hashes change when the same episodes
+    are simulated again: a dataset regenerated bit for bit (the simulator is deterministic) keeps its fingerprint, so
+    a benchmark started on it resumes in a later session. ``"no-manifest"`` without a manifest.
+    """
+    root = Path(data_dir)
+    manifest = root / "manifest.json"
+    if not manifest.is_file():
+        return "no-manifest"
+    try:
+        episodes = json.loads(manifest.read_text(encoding="utf-8"))["episodes"]
+        files = [(str(e["name"]), str(e["file"])) for e in episodes]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{manifest}: not a dataset manifest (needs an 'episodes' list with 'name' and 'file'): "
+                         f"{exc}") from None
+    digest = hashlib.sha256()
+    for name, file in files:
+        digest.update(name.encode("utf-8") + b"\0")
+        path = root / file
+        if not path.is_file():
+            raise FileNotFoundError(f"{manifest}: episode {name!r} names {file}, which is missing")
+        with path.open("rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(block)
+    return digest.hexdigest()
 
 
 def _duration(seconds: float) -> str:

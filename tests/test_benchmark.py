@@ -362,3 +362,24 @@ def test_rl_study_seeds_to_resolve_gives_the_stated_standard_error() -> None:
     assert np.std(closure) == pytest.approx(0.1, rel=0.2)
     assert np.isnan(mod.seeds_to_resolve([-450.0], [-300.0, -310.0], [-400.0, -390.0]))  # one seed: no spread
     assert np.isnan(mod.seeds_to_resolve([-300.0, -290.0], [-450.0, -440.0], [-400.0, -390.0]))  # no gap
+
+
+def test_data_fingerprint_follows_the_episodes_not_the_manifests_run_details(tmp_path: Path) -> None:
+    """A dataset simulated again bit for bit (another wall time, worker count, code hash in its manifest) keeps its
+    fingerprint, so a benchmark resumes on it in a later session; one changed episode changes it; a manifest naming
+    a missing file is an error that names the file."""
+    from estimator.episodes import save_dataset
+
+    eps = [synthetic_episode(300, seed=i, session="soft", name=f"ep{i}") for i in range(2)]
+    first, again = tmp_path / "first", tmp_path / "again"
+    save_dataset(eps, first, info={"wall_s": 12.5, "workers": 2, "simulator_fingerprint": "aaaa"})
+    save_dataset(eps, again, info={"wall_s": 99.0, "workers": 1, "simulator_fingerprint": "bbbb"})
+    assert (first / "manifest.json").read_bytes() != (again / "manifest.json").read_bytes()
+    assert bench.data_fingerprint(first) == bench.data_fingerprint(again)
+    other = tmp_path / "other"
+    save_dataset([eps[0], synthetic_episode(300, seed=7, session="soft", name="ep1")], other)
+    assert bench.data_fingerprint(other) != bench.data_fingerprint(first)
+    assert bench.data_fingerprint(tmp_path / "nowhere") == "no-manifest"
+    (again / "ep1.episode.safetensors").unlink()
+    with pytest.raises(FileNotFoundError, match="ep1.episode.safetensors"):
+        bench.data_fingerprint(again)
