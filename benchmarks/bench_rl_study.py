@@ -3,7 +3,7 @@ observations, several training seeds, a seeded evaluation of each, one table and
 
     python benchmarks/bench_rl_study.py --out runs/rl_study [--steps 300000] [--seeds 0 1 2]
         [--obs proprio sensor fdn delayed] [--episodes 10] [--n-envs 4] [--checkpoint default] [--dry-run]
-        [--reevaluate] [--deploy sensor:fdn]
+        [--reevaluate] [--deploy sensor:fdn] [--sim-config JSON]
 
 Each (obs, seed) run trains with ``policies.sb3.train_policy`` (the shipped ``configs/policy/ppo.yaml``) into
 ``OUT/<obs>/seed<K>/`` and is evaluated on ``--episodes`` seeded episodes (seeds 1000000.., the same for every
@@ -146,10 +146,19 @@ def _source_kwargs(obs: str, checkpoint: str) -> dict[str, str]:
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict:
-    """Env overrides of every run: the J2–J4 pressure signal (``SimConfig.actuation_signal``) when not Δp."""
-    from policies.pressure_signal import with_actuation_signal
+    """Env overrides of every run and baseline: ``--sim-config``'s SimConfig fields with the J2–J4 pressure signal
+    (``SimConfig.actuation_signal``) when not Δp; ``{}`` for the default simulator."""
+    from fdn_env.commands import sim_overrides
 
-    return with_actuation_signal({}, getattr(args, "actuation_signal", "differential"))
+    overrides = sim_overrides(getattr(args, "sim_config", None), getattr(args, "actuation_signal", "differential"))
+    return {"sim_config": overrides} if overrides else {}
+
+
+def _resolved_sim_config(env_kwargs: dict | None):
+    """The ``SimConfig`` a run's ``gym.make`` overrides build (the defaults of today's code fill the rest)."""
+    from fdn_env.sim import SimConfig
+
+    return SimConfig.from_any(dict(env_kwargs or {}).get("sim_config"))
 
 
 def _deploy_pairs(args: argparse.Namespace) -> list[tuple[str, str]]:
@@ -209,13 +218,23 @@ def run_study(args: argparse.Namespace) -> None:
     runs = [(obs, seed) for seed in args.seeds for obs in args.obs]
     from policies.pressure_signal import env_actuation_signal
 
-    for obs, seed in runs:  # one study, one pressure signal: refuse to resume runs made with another
+    try:
+        env_kwargs = _env_kwargs(args)
+    except ValueError as exc:
+        raise SystemExit(f"--sim-config: {exc}") from None
+    wanted = _resolved_sim_config(env_kwargs)
+    for obs, seed in runs:  # one study, one simulator: refuse to resume runs made with another
         path = out / obs / f"seed{seed}" / "run.json"
         if path.is_file():
             recorded = json.loads(path.read_text(encoding="utf-8"))
-            if env_actuation_signal(recorded.get("env_kwargs")) != args.actuation_signal:
+            if env_actuation_signal(recorded.get("env_kwargs")) != wanted.actuation_signal:
                 raise SystemExit(f"{path}: that run used another actuation signal than --actuation-signal "
-                                 f"{args.actuation_signal}; use another --out")
+                                 f"{wanted.actuation_signal}; use another --out")
+            recorded_sim = dict(recorded.get("env_kwargs") or {}).get("sim_config") or {}
+            if _resolved_sim_config(recorded.get("env_kwargs")) != wanted:
+                raise SystemExit(f"{path}: that run simulated with SimConfig overrides {json.dumps(recorded_sim)}, "
+                                 f"not --sim-config {json.dumps(env_kwargs.get('sim_config', {}))}; use another "
+                                 "--out")
             kw = _train_kwargs(obs, args.teacher_until)
             if obs in TEACHER_MODES and recorded.get("teacher_until") != kw["teacher_until"]:
                 raise SystemExit(f"{path}: that run's teacher handed over at {recorded.get('teacher_until')} of the "
@@ -245,7 +264,7 @@ def run_study(args: argparse.Namespace) -> None:
         t0 = time.perf_counter()
         kw = _train_kwargs(obs, args.teacher_until)
         config = train_policy("ppo", kw.pop("obs"), args.steps, seed, run_dir, env_id=ENV_ID,
-                              env_kwargs=_env_kwargs(args), n_envs=args.n_envs, eval_freq=args.eval_freq,
+                              env_kwargs=env_kwargs, n_envs=args.n_envs, eval_freq=args.eval_freq,
                               n_eval_episodes=args.eval_episodes, progress_bar=False,
                               source_kwargs=_source_kwargs(obs, args.checkpoint), **kw)
         rows = evaluate_run(run_dir, episodes=args.episodes, seed=EVAL_SEED)
@@ -259,7 +278,8 @@ def run_study(args: argparse.Namespace) -> None:
         _deploy_pending(args, runs, [])
 
 
-def _baseline_rows(episodes: int) -> dict[str, list[dict[str, float]]]:
+def _baseline_rows(episodes: int, env_kwargs: dict) -> dict[str, list[dict[str, float]]]:
+    """The scripted baselines on the study's evaluation episodes, in the runs' simulator (``env_kwargs``)."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -272,8 +292,8 @@ def _baseline_rows(episodes: int) -> dict[str, list[dict[str, float]]]:
         calibrate_force_gain,
     )
 
-    gain = calibrate_force_gain(gym.make(ENV_ID))
-    venv = DummyVecEnv([lambda: TrueNormalForceObservation(gym.make(ENV_ID))])
+    gain = calibrate_force_gain(gym.make(ENV_ID, **env_kwargs))
+    venv = DummyVecEnv([lambda: TrueNormalForceObservation(gym.make(ENV_ID, **env_kwargs))])
     seeds = [EVAL_SEED + i for i in range(episodes)]
     return {
         "scripted position-only": evaluate_episodes(venv, PositionOnlyForcePolicy(gain), seeds),
@@ -388,7 +408,7 @@ def report(args: argparse.Namespace) -> None:
             row[f"{col}_mean"], row[f"{col}_std"] = float(np.nanmean(values)), float(np.nanstd(values))
         table.append(row)
     if not args.no_baselines:
-        for name, rows in _baseline_rows(args.episodes).items():
+        for name, rows in _baseline_rows(args.episodes, _env_kwargs(args)).items():
             s = summarise(rows, METRIC_COLUMNS)
             row = {"policy": name, "seeds": 0}
             row.update({f"{c}_{k}": s[f"{c}_{k}"] for c in REPORT_COLUMNS for k in ("mean", "std")})
@@ -399,6 +419,8 @@ def report(args: argparse.Namespace) -> None:
         writer.writerows(table)
     by = {r["policy"]: r for r in table}
     signal = "" if args.actuation_signal == "differential" else f" (pressure signal: {args.actuation_signal})"
+    if args.sim_config is not None:
+        signal += f" (simulator: `--sim-config '{args.sim_config}'`)"
     lines = [f"PPO on `{ENV_ID}`{signal}, {args.steps} env steps per run, mean ± std over training seeds of each run's "
              f"mean over {args.episodes} evaluation episodes (seeds {EVAL_SEED}..); scripted baselines: mean ± std "
              "over the same episodes.", "",
@@ -454,6 +476,8 @@ def report(args: argparse.Namespace) -> None:
 
 
 def main() -> None:
+    from fdn_env.commands import SIM_CONFIG_HELP
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", required=True, help="study directory (resumable)")
     parser.add_argument("--steps", type=int, default=300_000, help="PPO env steps per run [300000]")
@@ -480,6 +504,9 @@ def main() -> None:
     parser.add_argument("--actuation-signal", default="differential", choices=["differential", "load"],
                         help="the env's J2-J4 pressure signal for every run (the --obs fdn checkpoint must be trained "
                              "on it) [differential]")
+    parser.add_argument("--sim-config", default=None, metavar="JSON",
+                        help=SIM_CONFIG_HELP + "; every run, evaluation and baseline uses it, and a study directory "
+                             "resumes only runs made in the same simulator [the default simulator]")
     parser.add_argument("--deploy", nargs="*", default=[], metavar="TRAIN:RUN",
                         help="also run the finished TRAIN runs on the RUN wrench source (e.g. sensor:fdn: trained on "
                              "the privileged sensor, run on the FDN estimate) and report them")

@@ -25,6 +25,7 @@ i.e. what the processed sensor reading (rotated to base, static offset removed) 
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -109,6 +110,26 @@ class SimConfig:
         if stops and g.mount_stop_s < 2.0 * self.physics_dt:  # MuJoCo would clamp it: the stop would follow h
             raise ValueError(f"SimConfig: geometry.mount_stop_s ({g.mount_stop_s} s) must be >= 2 x physics_dt "
                              f"({self.physics_dt} s)")
+
+    @classmethod
+    def overrides_from_json(cls, text: str) -> dict[str, Any]:
+        """Field overrides from a JSON object (a command line's ``--sim-config``), checked by building the config.
+
+        Raises:
+            ValueError: ``text`` is not JSON, not an object, or names an unknown field or a bad value (the message
+                says which).
+        """
+        try:
+            overrides = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"SimConfig overrides must be a JSON object, got {text!r}: {exc}") from None
+        if not isinstance(overrides, dict):
+            raise ValueError(f"SimConfig overrides must be a JSON object, got {text!r}")
+        try:
+            cls.from_any(overrides)
+        except TypeError as exc:  # a dataclass field given a value of the wrong kind
+            raise ValueError(f"SimConfig overrides {text!r}: {exc}") from None
+        return overrides
 
     @classmethod
     def from_any(cls, config: SimConfig | dict | None) -> SimConfig:

@@ -236,6 +236,38 @@ def test_rl_study_refuses_to_resume_runs_made_with_another_pressure_signal(tmp_p
     assert ok.returncode == 0, ok.stderr
 
 
+def test_rl_study_resumes_only_runs_made_in_the_same_simulator(tmp_path: Path) -> None:
+    """``--sim-config`` changes the simulator of every run; a study directory whose runs used another one stops
+    before training, naming the run and both settings. Runs are compared by the SimConfig they build, so a run
+    recorded with an override that equals today's default resumes without it (the defaults flipped to a recorded
+    setting keep a study started before the flip); a bad override is an error naming the field."""
+    import subprocess
+    import sys
+
+    run = tmp_path / "study" / "proprio" / "seed0"
+    run.mkdir(parents=True)
+    script = Path(__file__).parents[1] / "benchmarks" / "bench_rl_study.py"
+    base = [sys.executable, str(script), "--out", str(tmp_path / "study"), "--obs", "proprio", "--seeds", "0",
+            "--dry-run"]
+    current = ["--sim-config", '{"drum_position": "current"}']
+    (run / "run.json").write_text(json.dumps({"obs": "proprio", "env_kwargs": {}, "finished": False}))
+    bad = subprocess.run(base + current, capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "seed0" in bad.stderr and "drum_position" in bad.stderr
+    recorded = {"sim_config": {"drum_position": "current"}}
+    (run / "run.json").write_text(json.dumps({"obs": "proprio", "env_kwargs": recorded, "finished": False}))
+    ok = subprocess.run(base + current, capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stderr
+    bad = subprocess.run(base, capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "drum_position" in bad.stderr
+    recorded = {"sim_config": {"drum_position": "previous"}}  # today's default, named
+    (run / "run.json").write_text(json.dumps({"obs": "proprio", "env_kwargs": recorded, "finished": False}))
+    ok = subprocess.run(base, capture_output=True, text=True, timeout=300)
+    assert ok.returncode == 0, ok.stderr
+    typo = subprocess.run(base + ["--sim-config", '{"drum_positon": "current"}'], capture_output=True, text=True,
+                          timeout=300)
+    assert typo.returncode != 0 and "drum_positon" in typo.stderr
+
+
 def test_rl_study_teacher_modes_resume_only_at_their_own_hand_over(tmp_path: Path) -> None:
     """Each teacher mode hands over at its own fraction of the steps (fdn_finetune at 0.9, the others at 0.5), and
     the table names a hand-over other than 0.5; a run recorded with another hand-over stops the study, naming the

@@ -170,3 +170,33 @@ def test_simulate_cli_records_the_load_pressure_on_request(tmp_path):
     assert code == 0
     ds = load_dataset(out)
     assert [ds[i].metadata["u_kind"] for i in range(len(ds))] == ["load_pressure_pa"] * 2
+
+
+def test_simulate_cli_sim_config_changes_the_physics_and_is_recorded(tmp_path, capsys):
+    """``fdn simulate --sim-config JSON`` simulates every episode with those SimConfig fields (here the drum pose
+    of the next physics batch: another cut than the default's) and records them in the manifest; a bad field or a
+    contradicting ``--actuation-signal`` is a usage error naming it, and nothing is written."""
+    import hashlib
+
+    from fdn_env.cli import main
+
+    def run(out, *extra):
+        return main(["simulate", "--out", str(out), "--episodes", "1", "--session", "stiff", "--seconds", "1.0",
+                     "--workers", "1", "--no-progress", "--no-summary", *extra])
+
+    def digest(out):
+        return hashlib.sha256((out / "stiff-1.episode.safetensors").read_bytes()).hexdigest()
+
+    assert run(tmp_path / "default") == 0
+    assert run(tmp_path / "current", "--sim-config", '{"drum_position": "current"}') == 0
+    info = json.loads((tmp_path / "current" / "manifest.json").read_text())["info"]
+    assert info["sim_config"] == {"drum_position": "current"}
+    assert "sim_config" not in json.loads((tmp_path / "default" / "manifest.json").read_text())["info"]
+    assert digest(tmp_path / "current") != digest(tmp_path / "default")
+    capsys.readouterr()
+    assert run(tmp_path / "bad", "--sim-config", '{"drum_position": "next"}') == 2
+    assert "drum_position" in capsys.readouterr().err
+    assert run(tmp_path / "bad", "--sim-config", '{"actuation_signal": "differential"}',
+               "--actuation-signal", "load") == 2
+    assert "contradicts" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

@@ -1,14 +1,16 @@
 """``fdn simulate``: generate a simulated episode dataset (default: the paper's 6 soft + 6 stiff layout).
 
     fdn simulate --out DIR [--episodes N] [--session soft|stiff] [--seconds S] [--seed K] [--workers W]
-                 [--backend process|ray] [--actuation-signal differential|load] [--video PATH]
-                 [--video-seconds S] [--no-progress] [--no-summary]
+                 [--backend process|ray] [--actuation-signal differential|load] [--sim-config JSON]
+                 [--video PATH] [--video-seconds S] [--no-progress] [--no-summary]
 
 Without ``--seconds`` the episode durations follow the scripted operator's plan (150-600 s). Writes the episode
 files, ``manifest.json``, ``summary.json``/``summary.md`` (Table-I-style summary and band energy shares) and
 ``energy_spectrum.png`` into DIR, and prints the summary. ``--video PATH`` also writes a short MP4/GIF of the first
 episode's seed and session (``MUJOCO_GL=egl`` headless). ``--backend ray`` runs the episodes as Ray tasks (on the
 cluster ``RAY_ADDRESS`` names, else on a local Ray instance) and writes the same files as the default process pool.
+``--sim-config`` (a JSON object of ``fdn_env.sim.SimConfig`` fields, e.g. ``'{"drum_position": "current"}'``)
+simulates every episode with those fields changed; the manifest records them.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import os
 import sys
 
 from estimator.commands import cli_description, count_noun
+from fdn_env.commands import SIM_CONFIG_HELP, sim_overrides
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -48,6 +51,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="what the J2-J4 pressure channels u record: differential pressure p_A - p_B (default, as in the paper) "
         "or the load pressure p_A - (A_B/A_A) p_B from two chamber transducers (the cylinders' force / A_A)",
     )
+    parser.add_argument(
+        "--sim-config", default=None, metavar="JSON",
+        help=SIM_CONFIG_HELP,
+    )
     parser.add_argument("--video", default=None, metavar="PATH", help="also write a short .mp4 or .gif of an episode")
     parser.add_argument("--video-seconds", type=float, default=10.0, help="video length in s (default 10)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -74,13 +81,18 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"fdn simulate: {exc}", file=sys.stderr)
         return 2
+    try:
+        overrides = sim_overrides(args.sim_config, args.actuation_signal)
+    except ValueError as exc:
+        print(f"fdn simulate: --sim-config: {exc}", file=sys.stderr)
+        return 2
     episode_fn = None
-    if args.actuation_signal != "differential":
+    if overrides:
         import functools
 
         from fdn_env.dataset import simulate_episode
 
-        episode_fn = functools.partial(simulate_episode, config={"actuation_signal": args.actuation_signal})
+        episode_fn = functools.partial(simulate_episode, config=overrides)
     result = generate_dataset(
         args.out,
         specs,
@@ -88,7 +100,9 @@ def run(args: argparse.Namespace) -> int:
         episode_fn=episode_fn,
         progress=not args.no_progress,
         summary=not args.no_summary,
-        info={"command": "fdn simulate", "base_seed": args.seed, "actuation_signal": args.actuation_signal},
+        info={"command": "fdn simulate", "base_seed": args.seed,
+              "actuation_signal": overrides.get("actuation_signal", args.actuation_signal),
+              **({"sim_config": overrides} if overrides else {})},
         backend=args.backend,
     )
     print(
