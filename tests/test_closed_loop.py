@@ -226,3 +226,24 @@ def test_load_pressure_runs_configure_the_env_observer_and_fusion_and_refuse_a_d
         ClosedLoopConfig(actuation_signal="absolute")
     with pytest.raises(ValueError, match="contradicts"):
         ClosedLoopConfig(actuation_signal="load", env_kwargs={"sim_config": {"actuation_signal": "differential"}})
+
+
+def test_closed_loop_cli_runs_in_the_simulator_sim_config_names(tmp_path, capsys):
+    """``fdn closed-loop --sim-config JSON`` runs its episodes in that simulator: the config records it, the same
+    seeded episode of another drum pose gives another loop, and a bad field is a usage error naming it."""
+    from fdn_env.cli import main
+
+    def run(out, *extra):
+        return main(["closed-loop", "--rows", "sensor", "--sessions", "stiff", "--episodes", "1", "--seconds", "1.5",
+                     "--figures", "0", "--no-progress", "--out", str(out), *extra])
+
+    for position in ("previous", "current"):
+        assert run(tmp_path / position, "--sim-config", json.dumps({"drum_position": position})) == 0
+    config = json.loads((tmp_path / "current" / "config.json").read_text())
+    assert config["config"]["env_kwargs"] == {"sim_config": {"drum_position": "current"}}
+    rms = {p: json.loads(next((tmp_path / p / "episodes").glob("*.json")).read_text())["result"]["rms_force_error_N"]
+           for p in ("previous", "current")}
+    assert rms["previous"] != rms["current"]
+    capsys.readouterr()
+    assert run(tmp_path / "bad", "--sim-config", '{"drum_pose": "current"}') == 2
+    assert "drum_pose" in capsys.readouterr().err

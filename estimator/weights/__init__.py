@@ -2,7 +2,9 @@
 
 ``estimator/weights/default/`` is the project's default FDN checkpoint (``checkpoint.json`` + ``model.safetensors``,
 written by ``fdn train``; see the README for the command that reproduces it). ``resolve_checkpoint("default")``
-returns that directory; any other value is returned as a path unchanged. :class:`estimator.sources.FDNSource` and
+returns that directory; any other value is returned as a path unchanged. ``estimator/weights/previous/`` is the
+default of the physics before the drum-pose fix (``SimConfig.drum_position="previous"``; the README's figures
+measured on that physics name it with ``--checkpoint previous``), kept so that they stay reproducible. :class:`estimator.sources.FDNSource` and
 ``estimator.load`` resolve names through here.
 """
 
@@ -18,7 +20,8 @@ __all__ = ["DEFAULT_CHECKPOINT_DIR", "CHECKPOINT_NAMES", "load", "resolve_checkp
 DEFAULT_CHECKPOINT_DIR = Path(__file__).resolve().parent / "default"
 
 #: names accepted in place of a checkpoint path
-CHECKPOINT_NAMES: dict[str, Path] = {"default": DEFAULT_CHECKPOINT_DIR}
+CHECKPOINT_NAMES: dict[str, Path] = {"default": DEFAULT_CHECKPOINT_DIR,
+                                     "previous": DEFAULT_CHECKPOINT_DIR.with_name("previous")}
 
 
 def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from estimator.commands import cli_description
+from fdn_env.commands import SIM_CONFIG_HELP, sim_overrides
 
 __all__ = ["add_parser", "run"]
 
@@ -54,6 +56,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         help="what the env's J2-J4 pressure channels report: differential (the paper's Δp) or load "
                              "(chamber transducers; the observer reads it, the fused bias state moves to the "
                              "learned primary; checkpoints must be trained on it) (default: %(default)s)")
+    parser.add_argument("--sim-config", default=None, metavar="JSON", help=SIM_CONFIG_HELP)
     parser.add_argument("--no-resume", action="store_true", help="recompute episodes already in --out")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -69,6 +72,11 @@ def run(args: argparse.Namespace) -> int:
         summarise_rows,
     )
 
+    try:
+        overrides = sim_overrides(args.sim_config, args.actuation_signal)
+    except ValueError as exc:
+        print(f"fdn closed-loop: --sim-config: {exc}", file=sys.stderr)
+        return 2
     cfg = ClosedLoopConfig(
         rows=tuple(args.rows or DEFAULT_ROWS), sessions=tuple(args.sessions), episodes=args.episodes,
         seed0=args.seed, episode_seconds=args.seconds, checkpoint=args.checkpoint, fdn_horizon_s=args.horizon,
@@ -77,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         dropout_mode=args.dropout_mode, gains=json.loads(args.gains) if args.gains else {},
         fusion=json.loads(args.fusion) if args.fusion else {},
         figure_episodes=args.figures, actuation_signal=args.actuation_signal,
+        env_kwargs={"sim_config": overrides} if overrides else {},
     )
     results = run_closed_loop(cfg, args.out, progress=not args.no_progress, resume=not args.no_resume)
     print(format_table(summarise_rows(results)))
