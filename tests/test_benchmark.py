@@ -249,17 +249,21 @@ def test_rl_study_resumes_only_runs_made_in_the_same_simulator(tmp_path: Path) -
     script = Path(__file__).parents[1] / "benchmarks" / "bench_rl_study.py"
     base = [sys.executable, str(script), "--out", str(tmp_path / "study"), "--obs", "proprio", "--seeds", "0",
             "--dry-run"]
-    current = ["--sim-config", '{"drum_position": "current"}']
+    from fdn_env.sim import DRUM_POSITIONS, SimConfig
+
+    default = SimConfig().drum_position
+    other = next(p for p in DRUM_POSITIONS if p != default)
+    not_default = ["--sim-config", json.dumps({"drum_position": other})]
     (run / "run.json").write_text(json.dumps({"obs": "proprio", "env_kwargs": {}, "finished": False}))
-    bad = subprocess.run(base + current, capture_output=True, text=True, timeout=300)
+    bad = subprocess.run(base + not_default, capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "seed0" in bad.stderr and "drum_position" in bad.stderr
-    recorded = {"sim_config": {"drum_position": "current"}}
+    recorded = {"sim_config": {"drum_position": other}}
     (run / "run.json").write_text(json.dumps({"obs": "proprio", "env_kwargs": recorded, "finished": False}))
-    ok = subprocess.run(base + current, capture_output=True, text=True, timeout=300)
+    ok = subprocess.run(base + not_default, capture_output=True, text=True, timeout=300)
     assert ok.returncode == 0, ok.stderr
     bad = subprocess.run(base, capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "drum_position" in bad.stderr
-    recorded = {"sim_config": {"drum_position": "previous"}}  # today's default, named
+    recorded = {"sim_config": {"drum_position": default}}  # today's default, named
     (run / "run.json").write_text(json.dumps({"obs": "proprio", "env_kwargs": recorded, "finished": False}))
     ok = subprocess.run(base, capture_output=True, text=True, timeout=300)
     assert ok.returncode == 0, ok.stderr

@@ -174,11 +174,14 @@ def test_simulate_cli_records_the_load_pressure_on_request(tmp_path):
 
 def test_simulate_cli_sim_config_changes_the_physics_and_is_recorded(tmp_path, capsys):
     """``fdn simulate --sim-config JSON`` simulates every episode with those SimConfig fields (here the drum pose
-    of the next physics batch: another cut than the default's) and records them in the manifest; a bad field or a
-    contradicting ``--actuation-signal`` is a usage error naming it, and nothing is written."""
+    that is not the default: another cut) and records them in the manifest; a bad field or a contradicting
+    ``--actuation-signal`` is a usage error naming it, and nothing is written."""
     import hashlib
 
     from fdn_env.cli import main
+    from fdn_env.sim import DRUM_POSITIONS, SimConfig
+
+    other = next(p for p in DRUM_POSITIONS if p != SimConfig().drum_position)
 
     def run(out, *extra):
         return main(["simulate", "--out", str(out), "--episodes", "1", "--session", "stiff", "--seconds", "1.0",
@@ -188,11 +191,11 @@ def test_simulate_cli_sim_config_changes_the_physics_and_is_recorded(tmp_path, c
         return hashlib.sha256((out / "stiff-1.episode.safetensors").read_bytes()).hexdigest()
 
     assert run(tmp_path / "default") == 0
-    assert run(tmp_path / "current", "--sim-config", '{"drum_position": "current"}') == 0
-    info = json.loads((tmp_path / "current" / "manifest.json").read_text())["info"]
-    assert info["sim_config"] == {"drum_position": "current"}
+    assert run(tmp_path / "other", "--sim-config", json.dumps({"drum_position": other})) == 0
+    info = json.loads((tmp_path / "other" / "manifest.json").read_text())["info"]
+    assert info["sim_config"] == {"drum_position": other}
     assert "sim_config" not in json.loads((tmp_path / "default" / "manifest.json").read_text())["info"]
-    assert digest(tmp_path / "current") != digest(tmp_path / "default")
+    assert digest(tmp_path / "other") != digest(tmp_path / "default")
     capsys.readouterr()
     assert run(tmp_path / "bad", "--sim-config", '{"drum_position": "next"}') == 2
     assert "drum_position" in capsys.readouterr().err
