@@ -71,12 +71,12 @@ class SimConfig:
             ``"linear"`` (along its last-step velocity; the tip path is continuous and the cutting figures converge
             faster in ``physics_dt``: README, "Step-size convergence").
         drum_position: the drum centre the cut starts each physics step from (:data:`DRUM_POSITIONS`).
-            ``"current"`` is the step's own pose. ``"previous"`` (the default until the next physics batch is
-            regenerated, so the shipped dataset and figures stay reproducible) is MuJoCo's ``site_xpos`` as read
-            after ``mj_step``: the pose *before* that step integrated, one physics step (0.05–0.3 mm at the drum's
-            vibration speeds) behind the arm. That delay sits inside the regenerative and damping loops and makes
-            the stiff cut's force depend on ``physics_dt`` (README, "Step-size convergence"). The recorded
-            ``SimStep.tool_position`` and the ``contact`` / ``depth`` flags take the same pose.
+            ``"current"`` (the default since session 18) is the step's own pose. ``"previous"`` is MuJoCo's
+            ``site_xpos`` as read after ``mj_step``: the pose *before* that step integrated, one physics step
+            (0.05–0.3 mm at the drum's vibration speeds) behind the arm. That delay sits inside the regenerative and
+            damping loops and makes the stiff cut's force depend on ``physics_dt`` (README, "Step-size
+            convergence"); it is kept, bit for bit, because the README's figures measured before the fix name it.
+            The recorded ``SimStep.tool_position`` and the ``contact`` / ``depth`` flags take the same pose.
         actuation_signal: what the J2–J4 pressure channels ``u`` report: ``"differential"`` (Δp = p_A − p_B, the
             paper's differential-pressure transducers) or ``"load"`` (the load pressure p_A − (A_B/A_A) p_B = F/A_A
             from two chamber transducers; equal to Δp for the vane wrist). Δp alone does not give an asymmetric
@@ -95,7 +95,7 @@ class SimConfig:
     deadband_blend: float = 1e-3
     actuation_signal: str = "differential"
     drum_path: str = "hold"
-    drum_position: str = "previous"
+    drum_position: str = "current"
 
     def __post_init__(self) -> None:
         if self.drum_path not in DRUM_PATHS:

@@ -37,7 +37,20 @@ def test_shipped_checkpoint_was_trained_by_the_documented_command():
     steps = trained["epochs"] * trained["max_steps_per_epoch"]
     assert steps > quick["epochs"] * quick["max_steps_per_epoch"]  # stronger than the quick profile
     assert meta["train_state"]["step"] == steps
-    assert set(meta["train_state"]["split"]["test"]) == {"soft-1", "soft-4", "stiff-3", "stiff-6"}
+    # the paper's rule on the default dataset: soft shortest + longest, stiff most extreme + longest
+    assert set(meta["train_state"]["split"]["test"]) == {"soft-1", "soft-4", "stiff-3", "stiff-4"}
+
+
+def test_the_previous_physics_estimator_stays_shipped_for_the_figures_that_name_it():
+    """``--checkpoint previous`` (README: the sections measured before the drum-pose fix) opens the estimator trained
+    on that physics' dataset by the same command: another model than the default, the same configuration."""
+    previous, default = read_checkpoint_json("previous"), read_checkpoint_json("default")
+    for key in load_yaml("estimator/train_ship.yaml"):
+        assert previous["train_state"]["train_config"][key] == default["train_state"]["train_config"][key], key
+    assert set(previous["train_state"]["split"]["test"]) == {"soft-1", "soft-4", "stiff-3", "stiff-6"}
+    assert (DEFAULT_CHECKPOINT_DIR.with_name("previous") / "model.safetensors").read_bytes() != (
+        DEFAULT_CHECKPOINT_DIR / "model.safetensors").read_bytes()
+    assert load_checkpoint("previous").directory == DEFAULT_CHECKPOINT_DIR.with_name("previous")
 
 
 def test_shipped_checkpoint_is_small_and_has_no_optimizer_state():
@@ -69,7 +82,8 @@ def test_default_refuses_to_score_load_pressure_episodes(tmp_path):
     from fdn_env.generate import EpisodeSpec, generate_dataset
 
     assert estimator.load("default").u_kind == "differential_pressure_pa"
-    names = [("soft-1", "soft"), ("soft-4", "soft"), ("stiff-3", "stiff"), ("stiff-6", "stiff")]  # its test split
+    split = read_checkpoint_json("default")["train_state"]["split"]["test"]  # its test split
+    names = [(n, n.split("-")[0]) for n in split]
     specs = [EpisodeSpec(n, s, 10 + i, 0.3) for i, (n, s) in enumerate(names)]
     fn = functools.partial(simulate_episode, config={"actuation_signal": "load"})
     generate_dataset(tmp_path / "load", specs, workers=1, episode_fn=fn, progress=False, summary=False)

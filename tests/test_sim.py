@@ -275,7 +275,12 @@ def test_step_returns_fresh_arrays_of_the_documented_shapes_and_validates_action
     np.testing.assert_allclose(big.q - sim.sensors.encoder_offset, sim.data.qpos[:N_ARM], atol=sim.sensors.encoder_res)
     np.testing.assert_array_equal(big.qvel, sim.data.qvel[:N_ARM])
     assert big.tool_pitch == pytest.approx(sim.data.qpos[1:4].sum())
-    np.testing.assert_array_equal(big.tool_position, sim.data.site("drum_center").xpos)
+    # the drum centre at the final joint state (the default drum_position="current"), not MuJoCo's site_xpos as
+    # read after mj_step, which is the pose the last step integrated from
+    kin = mujoco.MjData(sim.model)
+    kin.qpos[:] = sim.data.qpos
+    mujoco.mj_kinematics(sim.model, kin)
+    np.testing.assert_allclose(big.tool_position, kin.site("drum_center").xpos, rtol=0, atol=3e-6)
 
 
 def test_tool_velocity_mapping_moves_the_drum_as_commanded(sim):
@@ -458,7 +463,7 @@ def test_a_last_digit_change_of_the_physics_step_is_another_realisation_of_the_s
     """The step-convergence benchmark's realisations run at ``h·(1 + r·2e-12)``. The simulator accepts that step; the
     run starts out as the plain one (within 1e-6 of the force over the first 0.3 s: the step change does nothing
     physical) and then departs from it (the cutting contact is chaotic, its differences grow ~10× per 0.1 s), so
-    by 1 s it is another realisation and the benchmark's realisation spread measures the statistics' scatter."""
+    by 2 s it is another realisation and the benchmark's realisation spread measures the statistics' scatter."""
     import subprocess
     import sys
     from pathlib import Path
@@ -472,12 +477,12 @@ def test_a_last_digit_change_of_the_physics_step_is_another_realisation_of_the_s
         sim = GrindingSimulator({"physics_dt": 1e-3 * (1.0 + r * bench.REALISATION_EPS)})
         sim.reset(3, "stiff", {"start": "slot"})
         feed = np.array([-5e-3, -1e-3])  # into the slot's end wall, m/s
-        runs.append(np.array([sim.step(sim.tool_velocity_to_valve(feed)).wrench_true_base for _ in range(100)]))
+        runs.append(np.array([sim.step(sim.tool_velocity_to_valve(feed)).wrench_true_base for _ in range(200)]))
     f = np.linalg.norm(runs[0][:, :3], axis=1)
     diff = np.abs(runs[1] - runs[0])[:, :3].max(axis=1)
     assert f[:30].max() > 10.0 and f.max() > 50.0  # it cuts from 0.15 s on
     assert diff[:30].max() < 1e-6 * f.max()
-    assert diff[80:].max() > 0.01 * f.max()
+    assert diff[150:].max() > 0.01 * f.max()
     bad = subprocess.run([sys.executable, str(script), "--realisations", "9"], capture_output=True, text=True,
                          timeout=120)
     assert bad.returncode != 0 and "--realisations must be 1–8" in bad.stderr

@@ -1,5 +1,5 @@
 """The shipped FDN's normal-force estimate along three policies' ForceGrinding-v0 episodes (README, "Sensorless
-force control with RL"): the sensor-trained PPO of results/rl_study/sensor/seed0 (acting on the sensor), an untrained
+force control with RL"): the sensor-trained PPO of results/previous_physics/rl_study/sensor/seed0 (acting on the sensor), an untrained
 PPO-like policy (actions N(0, e^-1), PPO's initial log-std -1 about a zero mean) and zero actions.
 
 A probe source computes the FDN and sensor sources side by side and serves the sensor, so each policy acts as it
@@ -86,7 +86,7 @@ def run(policy_fn, env_kwargs, episodes, tag):
 
 if __name__ == "__main__":
     episodes = int(sys.argv[1]) if len(sys.argv) > 1 else 5
-    run_dir = Path("results/rl_study/sensor/seed0")
+    run_dir = Path("results/previous_physics/rl_study/sensor/seed0")
     config = load_run(run_dir)
     from stable_baselines3.common.vec_env import VecNormalize
 

@@ -8,15 +8,17 @@ committed sensor / proprio / fdn runs' at the same steps. ``--variant fdn_mean_z
 with ``wrench_std`` held at 0 instead (the observation the sensor-trained policies got when run on FDN).
 
     MUJOCO_GL=egl OMP_NUM_THREADS=1 PYTHONPATH=. python docs/dev/rl_teacher_std_probe.py [--steps 100000] [--seed 0]
+        [--sim-config JSON] [--checkpoint NAME]
 """
 import argparse
 from pathlib import Path
 
 import numpy as np
 
+from fdn_env.commands import SIM_CONFIG_HELP, sim_overrides
 from policies.sb3 import train_policy
 
-STUDY = Path("results/rl_study")
+STUDY = Path("results/previous_physics/rl_study")  # the runs the README compares this probe with
 WINDOW = 25_000
 
 
@@ -38,15 +40,21 @@ def main() -> None:
                    help="sensor_mean_fdn_std: the curriculum held at teacher share 1; fdn_mean_zero_std: FDN's "
                         "mean with wrench_std 0, as the sensor runs saw it")
     p.add_argument("--out", default="outputs/rl_teacher_std_probe")
+    p.add_argument("--sim-config", default=None, metavar="JSON", help=SIM_CONFIG_HELP)
+    p.add_argument("--checkpoint", default="default", help="FDN checkpoint (name or directory) [default]")
     args = p.parse_args()
+    overrides = sim_overrides(args.sim_config)
+    env = {"env_kwargs": {"sim_config": overrides}} if overrides else {}
+    if args.checkpoint != "default":
+        env["source_kwargs"] = {"forecaster": args.checkpoint}
     out = Path(args.out) / ("" if args.variant == "sensor_mean_fdn_std" else args.variant) / f"seed{args.seed}"
     if not (out / "run.json").is_file():
         if args.variant == "sensor_mean_fdn_std":
             # hold the teacher: a step schedule at 1.0 gives every episode the sensor's mean
             train_policy("ppo", "fdn", args.steps, args.seed, out, teacher="sensor", teacher_until=1.0,
-                         teacher_schedule="step", progress_bar=False)
+                         teacher_schedule="step", progress_bar=False, **env)
         else:  # FDN's mean, valid and warm flags; wrench_std held at 0 (train-policy --no-wrench-std)
-            train_policy("ppo", "fdn", args.steps, args.seed, out, progress_bar=False, wrench_std=False)
+            train_policy("ppo", "fdn", args.steps, args.seed, out, progress_bar=False, wrench_std=False, **env)
     print(f"training return per {WINDOW // 1000}k-step window (steps {WINDOW // 1000}k ... {args.steps // 1000}k)")
     print(f"  {args.variant}, seed {args.seed}: {np.round(windows(out, args.steps), 0).tolist()}")
     for mode in ("sensor", "proprio", "fdn"):

@@ -19,7 +19,7 @@ from rl_teacher_std_probe import WINDOW, windows  # noqa: E402
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--study", default="results/rl_study")
+    p.add_argument("--study", default="results/previous_physics/rl_study")
     p.add_argument("--modes", nargs="+", default=["sensor", "fdn_handover", "fdn", "proprio"])
     p.add_argument("--steps", type=int, default=300_000)
     args = p.parse_args()
