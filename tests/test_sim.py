@@ -491,9 +491,9 @@ def test_a_last_digit_change_of_the_physics_step_is_another_realisation_of_the_s
 def test_the_current_drum_position_is_the_pose_mujoco_steps_from():
     """``mj_step`` runs its forward pass before it integrates, so ``site_xpos`` read after it is the pose of the
     step before. With ``drum_position="current"`` each physics step cuts from its own drum centre: after a tick the
-    kernel's last centre equals the pose MuJoCo stepped from (within 1 µm while the drum vibrates in the cut), and the
-    recorded ``tool_position`` is the kinematics of the final joint state (within 3 µm); with ``"previous"`` both trail that pose
-    by one step's travel, h·v."""
+    kernel's last centre equals the pose MuJoCo stepped from (within 1 µm while the drum vibrates in the cut), and
+    the recorded ``tool_position`` is the kinematics of the final joint state (within 3 µm); with ``"previous"`` both
+    trail that pose by one step's travel, h·v."""
     lags, tool_lags = {}, {}
     for position in DRUM_POSITIONS:
         sim = GrindingSimulator({"drum_position": position})

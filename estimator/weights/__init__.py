@@ -1,11 +1,11 @@
 """Shipped estimator checkpoints (package data) and the names that resolve to them.
 
 ``estimator/weights/default/`` is the project's default FDN checkpoint (``checkpoint.json`` + ``model.safetensors``,
-written by ``fdn train``; see the README for the command that reproduces it). ``resolve_checkpoint("default")``
-returns that directory; any other value is returned as a path unchanged. ``estimator/weights/previous/`` is the
-default of the physics before the drum-pose fix (``SimConfig.drum_position="previous"``; the README's figures
-measured on that physics name it with ``--checkpoint previous``), kept so that they stay reproducible. :class:`estimator.sources.FDNSource` and
-``estimator.load`` resolve names through here.
+written by ``fdn train``; see the README for the command that reproduces it). ``estimator/weights/previous/`` is
+the default of the physics before the drum-pose fix (``SimConfig.drum_position="previous"``; the README's figures
+measured on that physics name it with ``--checkpoint previous``), kept so that they stay reproducible.
+``resolve_checkpoint("default")`` (or ``"previous"``) returns that directory; any other value is returned as a path
+unchanged. :class:`estimator.sources.FDNSource` and ``estimator.load`` resolve names through here.
 """
 
 from __future__ import annotations
