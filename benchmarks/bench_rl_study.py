@@ -218,10 +218,7 @@ def run_study(args: argparse.Namespace) -> None:
     runs = [(obs, seed) for seed in args.seeds for obs in args.obs]
     from policies.pressure_signal import env_actuation_signal
 
-    try:
-        env_kwargs = _env_kwargs(args)
-    except ValueError as exc:
-        raise SystemExit(f"--sim-config: {exc}") from None
+    env_kwargs = _env_kwargs(args)
     wanted = _resolved_sim_config(env_kwargs)
     for obs, seed in runs:  # one study, one simulator: refuse to resume runs made with another
         path = out / obs / f"seed{seed}" / "run.json"
@@ -517,6 +514,10 @@ def main() -> None:
                         help="evaluate finished runs again when their eval.csv has fewer than --episodes episodes "
                              "(the first episodes are the same seeds)")
     args = parser.parse_args()
+    try:
+        _env_kwargs(args)  # a bad --sim-config is a usage error before anything is written
+    except ValueError as exc:
+        parser.error(f"--sim-config: {exc}")
     _setup_logging(Path(args.out))
     if not args.report_only:
         run_study(args)
