@@ -84,7 +84,7 @@ def test_default_dataset_meets_the_fidelity_targets(default_dataset):
 
 @pytest.mark.xfail(strict=True, reason="known gap (issue 7): one soft episode's leave-one-out R² of [Δp, q] -> 1 Hz "
                    "wrench is below 0.4 (soft-1, 0.32): Δp does not see the chamber-pressure level, so the regression "
-                   "carries an f_z offset on the weakest episodes; with the load pressure every episode is >= 0.95 "
+                   "misses the force level on the weakest episodes; with the load pressure every episode is >= 0.95 "
                    "(README, fidelity table; docs/dev/issue7_loo_by_signal.py)")
 def test_default_dataset_pressures_explain_every_episodes_wrench(default_dataset):
     """Leave-one-out R² of a linear map [Δp, q] -> 1 Hz wrench in contact >= 0.4 for every episode."""
