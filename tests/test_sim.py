@@ -533,7 +533,7 @@ def test_the_current_drum_position_is_the_pose_mujoco_steps_from():
 def test_the_stiff_cut_converges_in_the_physics_step_from_the_current_drum_pose(seed):
     """A short case of the step-convergence benchmark (15 s stiff slot episodes, h = 1 and 0.25 ms): from the step's
     own drum pose the mean contact force agrees within 10 %; from the previous step's pose (the one-step delay
-    ``drum_position="previous"`` keeps for the shipped dataset) the 1 ms cut is over 12 % too strong."""
+    ``drum_position="previous"`` keeps for the figures measured on it) the 1 ms cut is over 12 % too strong."""
     from fdn_env.dataset import simulate_episode
 
     def mean_force(position, h):

@@ -7,7 +7,7 @@ __all__ = ["SIM_CONFIG_HELP", "sim_overrides"]
 
 #: ``--sim-config`` help text of every command that builds simulators
 SIM_CONFIG_HELP = ("SimConfig fields to change in every simulator, a JSON object (e.g. "
-                   "'{\"drum_position\": \"current\"}')")
+                   "'{\"drum_position\": \"previous\"}')")
 
 
 def sim_overrides(sim_config: str | None, actuation_signal: str = "differential") -> dict:

@@ -9,7 +9,7 @@ files, ``manifest.json``, ``summary.json``/``summary.md`` (Table-I-style summary
 ``energy_spectrum.png`` into DIR, and prints the summary. ``--video PATH`` also writes a short MP4/GIF of the first
 episode's seed and session (``MUJOCO_GL=egl`` headless). ``--backend ray`` runs the episodes as Ray tasks (on the
 cluster ``RAY_ADDRESS`` names, else on a local Ray instance) and writes the same files as the default process pool.
-``--sim-config`` (a JSON object of ``fdn_env.sim.SimConfig`` fields, e.g. ``'{"drum_position": "current"}'``)
+``--sim-config`` (a JSON object of ``fdn_env.sim.SimConfig`` fields, e.g. ``'{"drum_position": "previous"}'``)
 simulates every episode with those fields changed; the manifest records them.
 """
 
