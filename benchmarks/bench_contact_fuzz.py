@@ -14,7 +14,6 @@ contact force and whether any NaN reached an observation. Target: no divergence,
 from __future__ import annotations
 
 import argparse
-import json
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -23,6 +22,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import fdn_env  # noqa: E402, F401  (registers the envs)
+from fdn_env.commands import sim_config_arg  # noqa: E402
 
 CONSTANT_ACTIONS = [(x, z) for x in (-1.0, 0.0, 1.0) for z in (-1.0, 0.0, 1.0)]
 
@@ -59,7 +59,7 @@ def main() -> None:
     parser.add_argument("--fuzz", type=int, default=1000, help="fuzzed episodes (default 1000)")
     parser.add_argument("--seconds", type=float, default=3.0, help="fuzzed episode length, s (default 3)")
     parser.add_argument("--constant-seconds", type=float, default=20.0, help="constant-action episodes, s")
-    parser.add_argument("--config", type=json.loads, default=None, help="SimConfig fields for every env, JSON")
+    parser.add_argument("--config", type=sim_config_arg, default=None, help="SimConfig fields for every env, JSON")
     args = parser.parse_args()
     results = []
     for session in ("soft", "stiff"):

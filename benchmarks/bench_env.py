@@ -17,7 +17,6 @@ estimate's ``config`` (a candidate physics setting).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 
@@ -29,6 +28,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import fdn_env  # noqa: E402,F401  (registers the envs)
+from fdn_env.commands import sim_config_arg  # noqa: E402
 
 PAPER_ROBOT_TIME_S = 3948.73  # Table I total duration of the 12 episodes
 
@@ -69,7 +69,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="interleaved timing rounds (median reported)")
     parser.add_argument("--gen-seconds", type=float, default=10.0, help="simulated seconds per session to time")
     parser.add_argument("--workers", type=int, default=2, help="processes assumed for the dataset estimate")
-    parser.add_argument("--config", type=json.loads, default=None, help="SimConfig fields, JSON")
+    parser.add_argument("--config", type=sim_config_arg, default=None, help="SimConfig fields, JSON")
     args = parser.parse_args()
 
     envs = {

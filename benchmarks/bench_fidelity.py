@@ -19,12 +19,12 @@ energy. ``--config`` (JSON) is merged into every episode's ``SimConfig`` (a cand
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from fdn_env.commands import sim_config_arg
 from fdn_env.dataset import simulate_episode
 from fdn_env.fidelity import PAPER_WINDOW, TARGETS, episode_figures, leave_one_out_r2, pooled_share
 from fdn_env.generate import default_specs
@@ -76,11 +76,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--config", type=json.loads, default=None,
+    parser.add_argument("--config", type=sim_config_arg, default=None,
                         help='SimConfig fields merged into every episode, JSON, e.g. \'{"drum_position": "current"}\'')
     args = parser.parse_args()
-    if args.config is not None and not isinstance(args.config, dict):
-        parser.error(f"--config must be a JSON object, got {args.config!r}")
     all_figs, all_r2 = [], {}
     t0 = time.perf_counter()
     for seed in args.seeds:

@@ -18,7 +18,6 @@ beyond the spread. Realisation 0 is the plain run, so the single-run verdict is 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -27,6 +26,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
+from fdn_env.commands import sim_config_arg  # noqa: E402
 from fdn_env.dataset import simulate_episode  # noqa: E402
 
 
@@ -78,14 +78,14 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="episode length, s (default 60)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2], help="seeds (default 1 2)")
     parser.add_argument("--dts", type=float, nargs="+", default=[1e-3, 5e-4, 2.5e-4], help="physics steps, s")
-    parser.add_argument("--config", type=json.loads, default={},
+    parser.add_argument("--config", type=sim_config_arg, default={},
                         help='SimConfig fields merged into every episode, JSON, e.g. \'{"drum_path": "linear"}\'')
     parser.add_argument("--realisations", type=int, default=1,
                         help="runs per case, each at h·(1 + r·2e-12) (1–8, default 1: the plain run)")
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     args = parser.parse_args()
-    if not isinstance(args.config, dict) or "physics_dt" in args.config:
-        parser.error(f"--config must be a JSON object without physics_dt, got {args.config!r}")
+    if "physics_dt" in args.config:
+        parser.error(f"--config must not set physics_dt (the benchmark's --dts do), got {args.config!r}")
     if not 1 <= args.realisations <= 8:
         parser.error(f"--realisations must be 1–8 (the perturbed step must still divide the 10 ms tick), "
                      f"got {args.realisations}")

@@ -3,7 +3,7 @@ options they share with the study scripts."""
 
 from __future__ import annotations
 
-__all__ = ["SIM_CONFIG_HELP", "sim_overrides"]
+__all__ = ["SIM_CONFIG_HELP", "sim_config_arg", "sim_overrides"]
 
 #: ``--sim-config`` help text of every command that builds simulators
 SIM_CONFIG_HELP = ("SimConfig fields to change in every simulator, a JSON object (e.g. "
@@ -26,3 +26,15 @@ def sim_overrides(sim_config: str | None, actuation_signal: str = "differential"
             raise ValueError(f"its actuation_signal {given!r} contradicts --actuation-signal {actuation_signal}")
         overrides["actuation_signal"] = actuation_signal
     return overrides
+
+
+def sim_config_arg(text: str) -> dict:
+    """``argparse`` type of a ``--config`` / ``--sim-config`` option: the checked ``SimConfig`` overrides of
+    :func:`sim_overrides`, a usage error naming the bad field otherwise."""
+    import argparse
+
+    try:
+        return sim_overrides(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
