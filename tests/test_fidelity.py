@@ -86,8 +86,7 @@ def test_default_dataset_meets_the_fidelity_targets(default_dataset):
                    "wrench is below 0.4 (soft-1, 0.32): Δp does not see the chamber-pressure level, and the static "
                    "window the regression is referenced to holds a level and a stiction offset from each episode's "
                    "history, so the weakest episodes carry an f_z offset; with the load pressure every episode is "
-                   ">= 0.95 "
-                   "(README, fidelity table; docs/dev/issue7_loo_by_signal.py, issue7_loo_centring.py)")
+                   ">= 0.95 (README, fidelity table; docs/dev/issue7_loo_by_signal.py, issue7_loo_centring.py)")
 def test_default_dataset_pressures_explain_every_episodes_wrench(default_dataset):
     """Leave-one-out R² of a linear map [Δp, q] -> 1 Hz wrench in contact >= 0.4 for every episode."""
     episodes, _ = default_dataset
