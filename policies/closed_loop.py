@@ -28,8 +28,10 @@ output held, flagged invalid) or the estimator raises (``raise``) — the fused 
 
 Results: ``<out>/episodes/<row>__<session>__<seed>.json`` (one atomic file per row × episode: metrics, NIS,
 timing; the traces in a sibling ``.npz``), so an interrupted run resumes where it stopped; ``<out>/config.json``
-(arguments, code version, git commit); ``<out>/closed_loop.md`` / ``.csv`` (mean ± std per row and session);
-``<out>/figures/*.png`` (true normal force, each source's estimate with its ±3σ band, the set-point).
+(arguments, code version, git commit); ``<out>/closed_loop.md`` / ``.csv`` (mean ± std per row and session; with
+``--policies`` also a table per RL training mode, mean ± std over its seeds, with the share of the proprio → sensor
+return gap each mode closes, and ``rl_modes.csv``); ``<out>/figures/*.png`` (true normal force, each source's
+estimate with its ±3σ band, the set-point).
 """
 
 from __future__ import annotations
@@ -52,12 +54,14 @@ from policies.force_metrics import METRIC_DESCRIPTIONS, METRIC_KEYS, episode_for
 
 __all__ = [
     "ClosedLoopConfig", "Row", "DEFAULT_ROWS", "run_episode", "build_rows", "run_closed_loop", "summarise_rows",
-    "format_table", "metric_legend", "plot_traces", "code_version", "TABLE_COLUMNS",
+    "format_table", "metric_legend", "plot_traces", "code_version", "TABLE_COLUMNS", "summarise_rl_modes",
+    "format_rl_modes", "RL_MODE_COLUMNS",
 ]
 
 DEFAULT_ROWS = ("sensor", "delayed", "fdn", "fused", "observer", "open_loop")
 TABLE_COLUMNS = (METRIC_KEYS[0], "mean_force_error_N", *METRIC_KEYS[1:], "estimate_bias_N", "nis_per_dof",
                  "wall_per_sim")
+RL_MODE_COLUMNS = (METRIC_KEYS[0], "mean_force_error_N", *METRIC_KEYS[1:4], "return")
 _EXTRA_DESCRIPTIONS = {
     "estimate_bias_N": ("N", "mean of the source's normal-force estimate minus the true normal force while in "
                         "contact (what the controller was told, against what happened)", "closer to 0"),
@@ -584,6 +588,10 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
         venv.close()
     summary = summarise_rows(results)
     table = format_table(summary)
+    modes = summarise_rl_modes(results)
+    if modes["modes"]:
+        table += "\n\n" + format_rl_modes(modes)
+        _atomic_write(out / "rl_modes.csv", lambda p: _write_csv(p, modes["modes"]))
     _atomic_write(out / "closed_loop.md", lambda p: p.write_text(table + "\n\n" + metric_legend() + "\n"))
     _atomic_write(out / "closed_loop.csv", lambda p: _write_csv(p, summary))
     _atomic_write(out / "episodes.csv", lambda p: _write_csv(p, results))
@@ -636,11 +644,83 @@ def summarise_rows(results: Sequence[dict[str, Any]], columns: Sequence[str] = T
     return out
 
 
+def _finite_mean(values: Sequence[float]) -> float:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
+
+
+def _rl_mode(row: str) -> str | None:
+    """``rl:fdn-seed3`` -> ``fdn``; ``rl:my_run`` -> ``my_run``; a source row -> None."""
+    if not row.startswith("rl:"):
+        return None
+    name = row[3:]
+    head, sep, tail = name.rpartition("-seed")
+    return head if sep and tail.isdigit() else name
+
+
+def summarise_rl_modes(results: Sequence[dict[str, Any]],
+                       columns: Sequence[str] = RL_MODE_COLUMNS) -> dict[str, Any]:
+    """The ``rl:`` rows grouped by training mode (``rl:<mode>-seed<k>``, one row per training seed).
+
+    Each seed's mean over its episodes (all sessions) is one sample; a mode's entry is the mean ± std over its seeds
+    (the RL study's convention: training seeds, not episodes, are the unit). Where both a ``proprio`` and a
+    ``sensor`` mode are present, ``closure[mode]`` is the share [%] of the proprio → sensor gap in mean return that
+    each other mode closes, ``100 (R_mode − R_proprio) / (R_sensor − R_proprio)``.
+
+    Returns:
+        ``{"modes": [{"mode", "seeds", "episodes", "<col>_mean", "<col>_std", ...}], "gap": float,
+        "closure": {mode: float}}``; ``gap`` is NaN and ``closure`` empty without both reference modes.
+    """
+    per_seed: dict[str, dict[str, list[dict[str, Any]]]] = {}
+    for r in results:
+        mode = _rl_mode(str(r["row"]))
+        if mode is not None:
+            per_seed.setdefault(mode, {}).setdefault(str(r["row"]), []).append(r)
+    modes = []
+    for mode, seeds in per_seed.items():
+        entry: dict[str, Any] = {"mode": mode, "seeds": len(seeds),
+                                 "episodes": int(np.median([len(v) for v in seeds.values()]))}
+        for col in columns:
+            v = np.array([_finite_mean([float(r.get(col, np.nan)) for r in eps]) for eps in seeds.values()])
+            v = v[np.isfinite(v)]
+            entry[f"{col}_mean"] = float(v.mean()) if v.size else float("nan")
+            entry[f"{col}_std"] = float(v.std()) if v.size else float("nan")  # population std, as the RL study
+        modes.append(entry)
+    by_mode = {e["mode"]: e for e in modes}
+    gap, closure = float("nan"), {}
+    if "proprio" in by_mode and "sensor" in by_mode and "return" in columns:
+        low, high = by_mode["proprio"]["return_mean"], by_mode["sensor"]["return_mean"]
+        gap = high - low
+        if math.isfinite(gap) and gap != 0:
+            closure = {m: 100.0 * (e["return_mean"] - low) / gap for m, e in by_mode.items()
+                       if m not in ("proprio", "sensor")}
+    for e in modes:
+        e["gap_closed_pct"] = closure.get(e["mode"], float("nan"))
+    return {"modes": modes, "gap": gap, "closure": closure}
+
+
+def format_rl_modes(summary: dict[str, Any], columns: Sequence[str] = RL_MODE_COLUMNS) -> str:
+    """Markdown table of :func:`summarise_rl_modes` (mean ± std over training seeds) and the gap line."""
+    head = ("| RL mode | seeds | episodes per seed | " + " | ".join(_HEADERS.get(c, c) for c in columns)
+            + " | gap closed [%] |")
+    lines = [head, "|" + "---|" * (4 + len(columns))]
+    for e in summary["modes"]:
+        cells = [_cell(e[f"{c}_mean"], e[f"{c}_std"]) for c in columns]
+        closed = f"{e['gap_closed_pct']:.0f}" if math.isfinite(e["gap_closed_pct"]) else "–"
+        lines.append(f"| rl:{e['mode']} | {e['seeds']} | {e['episodes']} | " + " | ".join(cells) + f" | {closed} |")
+    if math.isfinite(summary["gap"]):
+        lines.append("")
+        lines.append(f"RL modes: mean ± std over training seeds of each seed's mean over its episodes; return gap "
+                     f"proprio → sensor {summary['gap']:.1f}; gap closed = 100 (R_mode − R_proprio) / gap.")
+    return "\n".join(lines)
+
+
 _HEADERS = {
     "rms_force_error_N": "RMS force err [N]", "max_abs_force_error_N": "max force err [N]",
     "time_over_limit_s": "over limit [s]", "removed_volume_cm3": "removed [cm³]",
     "rms_depth_error_mm": "RMS depth err [mm]", "nis_per_dof": "NIS/dof", "wall_per_sim": "wall/sim",
-    "mean_force_error_N": "mean force err [N]", "estimate_bias_N": "estimate bias [N]",
+    "mean_force_error_N": "mean force err [N]", "estimate_bias_N": "estimate bias [N]", "return": "return",
 }
 
 

@@ -200,6 +200,39 @@ def test_a_study_directory_gives_one_named_row_per_run(tmp_path):
         _rl_rows(ClosedLoopConfig(policies_dir=str(tmp_path / "empty")))
 
 
+def test_rl_rows_summarise_per_mode_over_training_seeds_with_the_gap_closure():
+    """Training seeds are the unit: each seed's episode mean is one sample, and the closure is the share of the
+    proprio -> sensor return gap a mode's mean return closes; source rows stay out of it."""
+    from policies.closed_loop import format_rl_modes, summarise_rl_modes
+
+    def episodes(row, returns, rms):
+        return [{"row": row, "session": s, "seed": k, "return": r, "rms_force_error_N": rms}
+                for k, (s, r) in enumerate(zip(("soft", "stiff"), returns, strict=True))]
+
+    results = [*episodes("sensor", (0.0, 0.0), 1.0),  # an impedance row: not an RL mode
+               *episodes("rl:proprio-seed0", (-600.0, -400.0), 80.0),
+               *episodes("rl:proprio-seed1", (-500.0,) * 2, 70.0),
+               *episodes("rl:sensor-seed0", (-300.0,) * 2, 50.0), *episodes("rl:sensor-seed1", (-320.0, -280.0), 60.0),
+               *episodes("rl:fdn-seed0", (-400.0,) * 2, 65.0), *episodes("rl:fdn-seed1", (-450.0, -350.0), np.nan),
+               *episodes("rl:my_run", (-200.0,) * 2, 40.0)]
+    summary = summarise_rl_modes(results)
+    by_mode = {e["mode"]: e for e in summary["modes"]}
+    assert list(by_mode) == ["proprio", "sensor", "fdn", "my_run"]
+    assert by_mode["proprio"]["seeds"] == 2 and by_mode["proprio"]["episodes"] == 2
+    assert by_mode["proprio"]["return_mean"] == pytest.approx(-500.0)
+    assert by_mode["proprio"]["return_std"] == pytest.approx(0.0)  # both seeds average -500
+    assert by_mode["proprio"]["rms_force_error_N_std"] == pytest.approx(5.0)  # population std of 80, 70
+    assert by_mode["fdn"]["rms_force_error_N_mean"] == pytest.approx(65.0)  # a seed without the metric is skipped
+    assert summary["gap"] == pytest.approx(200.0)
+    assert summary["closure"] == pytest.approx({"fdn": 50.0, "my_run": 150.0})
+    table = format_rl_modes(summary)
+    assert "| rl:fdn | 2 | 2 |" in table and table.splitlines()[2].endswith("| – |")  # proprio closes nothing
+    assert "| 50 |" in table and "gap proprio → sensor 200.0" in table
+    without_reference = summarise_rl_modes([r for r in results if not r["row"].startswith("rl:sensor")])
+    assert np.isnan(without_reference["gap"]) and without_reference["closure"] == {}
+    assert summarise_rl_modes(results[:2])["modes"] == []
+
+
 def test_load_pressure_runs_configure_the_env_observer_and_fusion_and_refuse_a_dp_checkpoint(tmp_path):
     """``actuation_signal="load"``: the env reports the load pressure, the observer models it and the fused row's
     bias state sits on the learned primary; an FDN trained on Δp is refused with the reason, before any episode."""

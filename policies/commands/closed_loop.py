@@ -66,9 +66,11 @@ def run(args: argparse.Namespace) -> int:
     from policies.closed_loop import (
         DEFAULT_ROWS,
         ClosedLoopConfig,
+        format_rl_modes,
         format_table,
         metric_legend,
         run_closed_loop,
+        summarise_rl_modes,
         summarise_rows,
     )
 
@@ -89,6 +91,10 @@ def run(args: argparse.Namespace) -> int:
     )
     results = run_closed_loop(cfg, args.out, progress=not args.no_progress, resume=not args.no_resume)
     print(format_table(summarise_rows(results)))
+    modes = summarise_rl_modes(results)
+    if modes["modes"]:
+        print()
+        print(format_rl_modes(modes))
     print(metric_legend())
     print(f"results: {args.out}/closed_loop.md, {args.out}/closed_loop.csv; figures: {args.out}/figures/")
     return 0
