@@ -12,4 +12,6 @@ eval_delays_ms: [100, 1000]
 eval_batch_size: 512
 eval_segment_s: null
 eval_all_horizons: false
-test_episodes: [soft-1, soft-4, stiff-3, stiff-6]
+# the default dataset's own test split (the split rule on the merged directory would pick deep episodes too);
+# session 5 listed stiff-6 in place of stiff-4 here
+test_episodes: [soft-1, soft-4, stiff-3, stiff-4]
