@@ -1,14 +1,20 @@
 """The shipped FDN's normal-force estimate along three policies' ForceGrinding-v0 episodes (README, "Sensorless
-force control with RL"): the sensor-trained PPO of results/previous_physics/rl_study/sensor/seed0 (acting on the sensor), an untrained
-PPO-like policy (actions N(0, e^-1), PPO's initial log-std -1 about a zero mean) and zero actions.
+force control with RL"): a sensor-trained PPO run (acting on the sensor; results/rl_study/sensor/seed0 by
+default), an untrained PPO-like policy (actions N(0, e^-1), PPO's initial log-std -1 about a zero mean) and zero
+actions.
 
 A probe source computes the FDN and sensor sources side by side and serves the sensor, so each policy acts as it
 was trained (or not at all); on warm, valid steps it records normal_force(FDN mean) − normal_force(sensor mean) at
 100 ms, the sensor's normal force and FDN's fz std. Episodes are the evaluation seeds 1000000...
 
-    MUJOCO_GL=egl PYTHONPATH=. python docs/dev/rl_estimate_error_by_policy.py [episodes, 5]
+    MUJOCO_GL=egl PYTHONPATH=. python docs/dev/rl_estimate_error_by_policy.py [episodes, 5] [--run DIR]
+        [--checkpoint NAME]
+
+The episodes run in the simulator setting the run recorded (its run.json); ``--checkpoint`` is the FDN the probe
+compares with the sensor (``default``, the shipped one). The previous physics' figure is ``--run
+results/previous_physics/rl_study/sensor/seed0 --checkpoint previous``.
 """
-import sys
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +30,11 @@ REC = []
 class Probe:
     privileged = True
 
+    checkpoint = "default"  # set from --checkpoint before the env is built
+
     def __init__(self, n_streams=1, horizons_s=(0.1,), static_s=3.0, **kw):
-        self.fdn = make_source("fdn", n_streams=n_streams, horizons_s=horizons_s, static_s=static_s)
+        self.fdn = make_source("fdn", n_streams=n_streams, horizons_s=horizons_s, static_s=static_s,
+                               forecaster=Probe.checkpoint)
         self.sensor = make_source("sensor", n_streams=n_streams, horizons_s=horizons_s, static_s=static_s, **kw)
         self.n_streams, self.horizons_s = n_streams, tuple(horizons_s)
 
@@ -85,8 +94,13 @@ def run(policy_fn, env_kwargs, episodes, tag):
 
 
 if __name__ == "__main__":
-    episodes = int(sys.argv[1]) if len(sys.argv) > 1 else 5
-    run_dir = Path("results/previous_physics/rl_study/sensor/seed0")
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("episodes", type=int, nargs="?", default=5, help="episodes per policy [5]")
+    p.add_argument("--run", type=Path, default=Path("results/rl_study/sensor/seed0"),
+                   help="sensor-trained PPO run [results/rl_study/sensor/seed0]")
+    p.add_argument("--checkpoint", default="default", help="FDN checkpoint (name or directory) [default]")
+    args = p.parse_args()
+    episodes, run_dir, Probe.checkpoint = args.episodes, args.run, args.checkpoint
     config = load_run(run_dir)
     from stable_baselines3.common.vec_env import VecNormalize
 

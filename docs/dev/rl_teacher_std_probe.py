@@ -8,7 +8,11 @@ committed sensor / proprio / fdn runs' at the same steps. ``--variant fdn_mean_z
 with ``wrench_std`` held at 0 instead (the observation the sensor-trained policies got when run on FDN).
 
     MUJOCO_GL=egl OMP_NUM_THREADS=1 PYTHONPATH=. python docs/dev/rl_teacher_std_probe.py [--steps 100000] [--seed 0]
-        [--sim-config JSON] [--checkpoint NAME]
+        [--sim-config JSON] [--checkpoint NAME] [--study results/rl_study]
+
+``--study`` names the committed study whose sensor / proprio / fdn runs are printed beside the probe: the current
+physics' ``results/rl_study`` by default, ``results/previous_physics/rl_study`` with the previous physics'
+``--sim-config '{"drum_position": "previous"}' --checkpoint previous``.
 """
 import argparse
 from pathlib import Path
@@ -18,7 +22,6 @@ import numpy as np
 from fdn_env.commands import SIM_CONFIG_HELP, sim_overrides
 from policies.sb3 import train_policy
 
-STUDY = Path("results/previous_physics/rl_study")  # the runs the README compares this probe with
 WINDOW = 25_000
 
 
@@ -42,6 +45,8 @@ def main() -> None:
     p.add_argument("--out", default="outputs/rl_teacher_std_probe")
     p.add_argument("--sim-config", default=None, metavar="JSON", help=SIM_CONFIG_HELP)
     p.add_argument("--checkpoint", default="default", help="FDN checkpoint (name or directory) [default]")
+    p.add_argument("--study", default="results/rl_study", type=Path,
+                   help="committed RL study to compare with (its sensor, proprio and fdn runs) [results/rl_study]")
     args = p.parse_args()
     overrides = sim_overrides(args.sim_config)
     env = {"env_kwargs": {"sim_config": overrides}} if overrides else {}
@@ -58,7 +63,11 @@ def main() -> None:
     print(f"training return per {WINDOW // 1000}k-step window (steps {WINDOW // 1000}k ... {args.steps // 1000}k)")
     print(f"  {args.variant}, seed {args.seed}: {np.round(windows(out, args.steps), 0).tolist()}")
     for mode in ("sensor", "proprio", "fdn"):
-        per_seed = [windows(d, args.steps) for d in sorted((STUDY / mode).glob("seed*"))]
+        per_seed = [windows(d, args.steps) for d in sorted((args.study / mode).glob("seed*"))
+                    if (d / "run.json").is_file()]  # finished runs only
+        if len(per_seed) <= args.seed:
+            print(f"  {mode:8s} {args.study / mode}: no finished run for seed {args.seed}")
+            continue
         print(f"  {mode:8s} seeds mean: {np.round(np.mean(per_seed, axis=0), 0).tolist()}  "
               f"(seed {args.seed}: {np.round(per_seed[args.seed], 0).tolist()})")
 

@@ -6,6 +6,9 @@ compare the fdn_handover runs' sensor phase (first 150k steps) with the sensor r
 own start.
 
     PYTHONPATH=. python docs/dev/rl_training_windows.py [--modes sensor fdn_handover] [--steps 300000]
+        [--study results/rl_study]
+
+``--study results/previous_physics/rl_study`` reads the runs of the physics before session 18.
 """
 import argparse
 import sys
@@ -19,7 +22,7 @@ from rl_teacher_std_probe import WINDOW, windows  # noqa: E402
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--study", default="results/previous_physics/rl_study")
+    p.add_argument("--study", default="results/rl_study", help="committed RL study [results/rl_study]")
     p.add_argument("--modes", nargs="+", default=["sensor", "fdn_handover", "fdn", "proprio"])
     p.add_argument("--steps", type=int, default=300_000)
     args = p.parse_args()
