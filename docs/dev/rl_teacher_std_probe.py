@@ -63,13 +63,13 @@ def main() -> None:
     print(f"training return per {WINDOW // 1000}k-step window (steps {WINDOW // 1000}k ... {args.steps // 1000}k)")
     print(f"  {args.variant}, seed {args.seed}: {np.round(windows(out, args.steps), 0).tolist()}")
     for mode in ("sensor", "proprio", "fdn"):
-        per_seed = [windows(d, args.steps) for d in sorted((args.study / mode).glob("seed*"))
-                    if (d / "run.json").is_file()]  # finished runs only
-        if len(per_seed) <= args.seed:
+        per_seed = {d.name: windows(d, args.steps) for d in sorted((args.study / mode).glob("seed*"))
+                    if (d / "run.json").is_file()}  # finished runs only
+        if f"seed{args.seed}" not in per_seed:
             print(f"  {mode:8s} {args.study / mode}: no finished run for seed {args.seed}")
             continue
-        print(f"  {mode:8s} seeds mean: {np.round(np.mean(per_seed, axis=0), 0).tolist()}  "
-              f"(seed {args.seed}: {np.round(per_seed[args.seed], 0).tolist()})")
+        print(f"  {mode:8s} seeds mean: {np.round(np.mean(list(per_seed.values()), axis=0), 0).tolist()}  "
+              f"(seed {args.seed}: {np.round(per_seed[f'seed{args.seed}'], 0).tolist()})")
 
 
 if __name__ == "__main__":
