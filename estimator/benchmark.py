@@ -32,7 +32,6 @@ import json
 import logging
 import math
 import os
-import subprocess
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -46,6 +45,7 @@ from estimator.data import EpisodeArrays, NormStats, WindowDataset, compute_norm
 from estimator.evaluate import EpisodeReconstruction, all_horizon_metrics, centre_segment, reconstruct
 from estimator.forecaster import Forecaster
 from estimator.metrics import EpisodePrediction, evaluate_reconstructions
+from estimator.provenance import code_version, runtime
 
 __all__ = [
     "PROFILES",
@@ -228,22 +228,6 @@ def _json_default(value: Any) -> Any:
 
 def _sha256_text(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def code_version() -> dict[str, str]:
-    """Package version and ``git describe --always --dirty`` of the source tree (when it is a git checkout)."""
-    from estimator._version import __version__
-
-    out = {"package_version": __version__}
-    root = Path(__file__).resolve().parent.parent
-    try:
-        described = subprocess.run(["git", "describe", "--always", "--dirty", "--tags"], cwd=root, capture_output=True,
-                                   text=True, timeout=10, check=False)
-        if described.returncode == 0:
-            out["git_describe"] = described.stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return out
 
 
 def data_fingerprint(data_dir: str | os.PathLike[str]) -> str:
@@ -746,13 +730,14 @@ def prepare_context(data_dir: str, out_dir: Path, profile: BenchmarkProfile,
 
 
 def _record_config(ctx: BenchmarkContext) -> dict[str, Any]:
-    """Write (or check) ``benchmark.json``: profile, its hash, data fingerprint, split, code version."""
+    """Write (or check) ``benchmark.json``: profile, its hash, data fingerprint, split, code version and runtime
+    (:mod:`estimator.provenance`)."""
     profile = ctx.profile.to_dict()
     config_hash = _sha256_text(json.dumps(profile, sort_keys=True, default=_json_default))[:16]
     record = {"profile": profile, "config_hash": config_hash, "data_dir": str(ctx.data_dir),
               "data_fingerprint": data_fingerprint(ctx.data_dir) if ctx.data_dir else "in-memory",
               "split": {"train": list(ctx.train_names), "test": list(ctx.test_names)},
-              "code_version": code_version(), "torch_version": torch.__version__}
+              "code_version": code_version(), "torch_version": torch.__version__, "runtime": runtime()}
     path = ctx.out_dir / "benchmark.json"
     if path.is_file():
         old = json.loads(path.read_text(encoding="utf-8"))

@@ -46,6 +46,7 @@ from estimator.data import (
     select,
     split_episodes,
 )
+from estimator.provenance import runtime
 
 __all__ = ["TrainConfig", "TrainResult", "train", "build_model_config", "set_seed"]
 
@@ -440,7 +441,9 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         say(f"epoch {epoch + 1}: loss {record['loss']:.4f}, {record['samples_per_s']:.0f} samples/s, {elapsed:.0f} s")
         train_state = {"epoch": epoch + 1, "step": step, "total_steps": total_steps, "history": history,
                        "seed": cfg.seed, "split": split.to_dict(), "train_config": cfg.to_dict(), "u_kind": u_kind,
-                       "n_train_windows": len(train_windows)}
+                       "n_train_windows": len(train_windows),
+                       # torch's thread count decides the summation order, so the weights: see estimator.provenance
+                       "runtime": runtime()}
         if init is not None:
             train_state["init"] = {"checkpoint": str(cfg.init_checkpoint), "directory": str(init.directory),
                                    "weights_sha256": init.meta.get("files", {}).get("model.safetensors", {})

@@ -28,10 +28,11 @@ output held, flagged invalid) or the estimator raises (``raise``) — the fused 
 
 Results: ``<out>/episodes/<row>__<session>__<seed>.json`` (one atomic file per row × episode: metrics, NIS,
 timing; the traces in a sibling ``.npz``), so an interrupted run resumes where it stopped; ``<out>/config.json``
-(arguments, code version, git commit); ``<out>/closed_loop.md`` / ``.csv`` (mean ± std per row and session; with
-``--policies`` also a table per RL training mode, mean ± std over its seeds, with the share of the proprio → sensor
-return gap each mode closes, and ``rl_modes.csv``); ``<out>/figures/*.png`` (true normal force, each source's
-estimate with its ±3σ band, the set-point).
+(arguments, code version and git commit, machine and package versions: :mod:`estimator.provenance`);
+``<out>/closed_loop.md`` / ``.csv`` (mean ± std per row and session; with ``--policies`` also a table per RL training
+mode, mean ± std over its seeds, with the share of the proprio → sensor return gap each mode closes, and
+``rl_modes.csv``); ``<out>/figures/*.png`` (true normal force, each source's estimate with its ±3σ band, the
+set-point).
 """
 
 from __future__ import annotations
@@ -40,7 +41,6 @@ import csv
 import json
 import math
 import os
-import subprocess
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from estimator.provenance import code_version, runtime
 from policies.force_metrics import METRIC_DESCRIPTIONS, METRIC_KEYS, episode_force_metrics
 
 __all__ = [
@@ -443,24 +444,6 @@ def build_rows(cfg: ClosedLoopConfig) -> list[Row]:
 # ------------------------------------------------------------------------------------------------------------------
 # the run
 # ------------------------------------------------------------------------------------------------------------------
-def code_version() -> dict[str, Any]:
-    """Package version and, when run from a git checkout, the commit and whether the tree has local changes."""
-    from estimator._version import __version__
-
-    out: dict[str, Any] = {"version": __version__}
-    root = Path(__file__).resolve().parents[1]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
-        if commit.returncode == 0:
-            out["git_commit"] = commit.stdout.strip()
-            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                                   capture_output=True, text=True, timeout=10)
-            out["git_dirty"] = bool(dirty.stdout.strip())
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return out
-
-
 def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     """``write`` a temporary file beside ``path`` and rename it there: no partial file, and the umask's permissions
     (not mkstemp's 0600: result directories get shared)."""
@@ -541,7 +524,7 @@ def run_closed_loop(cfg: ClosedLoopConfig, out_dir: str | os.PathLike[str], prog
     out = Path(out_dir)
     (out / "episodes").mkdir(parents=True, exist_ok=True)
     key = _config_key(cfg)
-    document = {"config": asdict(cfg), "config_key": key, "code": code_version(),
+    document = {"config": asdict(cfg), "config_key": key, "code": code_version(), "runtime": runtime(),
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
     _atomic_write(out / "config.json", lambda p: p.write_text(json.dumps(document, indent=2, default=str)))
     rows = build_rows(cfg)

@@ -12,7 +12,9 @@ file                       content
                            the whole simulator setting the run trained in (``sim_config_resolved``: every
                            ``SimConfig`` field, defaults included, so a later change of a default does not change
                            what the run is evaluated on; :func:`run_env_kwargs`) and, for an FDN-observing run,
-                           the digest of its forecaster's weights (``forecaster_sha256``; :func:`run_source_kwargs`)
+                           the digest of its forecaster's weights (``forecaster_sha256``; :func:`run_source_kwargs`);
+                           the source tree's version and the machine and package versions it ran on (``code``,
+                           ``runtime``: :mod:`estimator.provenance`)
 ``model.zip``              the final SB3 model (``PPO.load`` / ``SAC.load``)
 ``vecnormalize.pkl``       the observation/reward normaliser (``VecNormalize.load``)
 ``best/best_model.zip``    the best model of the periodic evaluation (``EvalCallback``)
@@ -64,6 +66,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from configs import load_yaml  # noqa: E402
+from estimator.provenance import code_version, runtime  # noqa: E402
 
 __all__ = [
     "ALGOS",
@@ -280,6 +283,8 @@ class RunConfig:
     handover_lr: float = 1.0
     sim_config_resolved: dict[str, Any] | None = None
     forecaster_sha256: str | None = None
+    code: dict[str, Any] | None = None
+    runtime: dict[str, Any] | None = None
 
 
 def run_forecaster(obs: str, source_kwargs: dict[str, Any] | None) -> Any:
@@ -529,7 +534,8 @@ def train_policy(
                        teacher_schedule=str(teacher_schedule) if teacher else "linear", wrench_std=bool(wrench_std),
                        student_std=str(student_std), handover_lr=float(handover_lr),
                        sim_config_resolved=asdict(resolved_sim_config(env_kwargs)),
-                       forecaster_sha256=forecaster_digest(run_forecaster(obs, source_kwargs)))
+                       forecaster_sha256=forecaster_digest(run_forecaster(obs, source_kwargs)),
+                       code=code_version(), runtime=runtime())
     if teacher is None:
         venv = make_vec_env(env_id, obs, n_envs, seed, env_kwargs, vec_env, out / "monitor", source_kwargs,
                             wrench_std=wrench_std)

@@ -85,7 +85,8 @@ def test_run_closed_loop_writes_tables_and_resumes(tmp_path):
     assert "| sensor | all | 2 |" in md and "lower is better" in md
     assert (tmp_path / "closed_loop.csv").is_file() and (tmp_path / "figures" / "force_traces_soft_0.png").is_file()
     config = json.loads((tmp_path / "config.json").read_text())
-    assert config["config"]["episodes"] == 1 and "version" in config["code"]
+    assert config["config"]["episodes"] == 1 and "package_version" in config["code"]
+    assert config["runtime"]["packages"]["mujoco"] and config["runtime"]["cpu"]  # what the figures depend on
     stamp = (tmp_path / "episodes" / "sensor__soft__0.json").stat().st_mtime_ns
     again = run_closed_loop(cfg, tmp_path, progress=False)  # resumed: nothing recomputed
     assert (tmp_path / "episodes" / "sensor__soft__0.json").stat().st_mtime_ns == stamp

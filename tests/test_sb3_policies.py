@@ -75,7 +75,8 @@ def test_train_then_eval_policy_proprio(tmp_path):
     for name in ("model.zip", "vecnormalize.pkl", "run.json", "learning_curve.png", "best/best_model.zip",
                  "eval/evaluations.npz", "monitor/0.monitor.csv"):
         assert (out / name).is_file(), name
-    assert load_run(out).obs == "proprio"
+    run = load_run(out)
+    assert run.obs == "proprio" and run.runtime["packages"]["mujoco"] and "package_version" in run.code
     rc = main(["eval-policy", str(out), "--episodes", "2"])
     assert rc == 0
     table = (out / "eval.md").read_text()
