@@ -1,6 +1,6 @@
 """Record in committed RL runs that they ran on the physics before the drum-pose fix (session 18's flip).
 
-    python docs/dev/record_previous_physics.py results/previous_physics/rl_study results/previous_physics/rl_study_load [--check]
+    python docs/dev/record_previous_physics.py results/previous_physics/rl_study [--check]
 
 Runs record the ``gym.make`` overrides and source keywords they were trained and evaluated with (``run.json``:
 ``env_kwargs``, ``source_kwargs``). Runs made while ``SimConfig.drum_position`` defaulted to ``"previous"`` recorded
