@@ -12,6 +12,7 @@ of the packages whose arithmetic the figures depend on.
 
 from __future__ import annotations
 
+import os
 import platform
 import subprocess
 from importlib import metadata
@@ -71,8 +72,6 @@ def cpu_model() -> str:
 def runtime(packages: tuple[str, ...] = NUMERIC_PACKAGES) -> dict[str, Any]:
     """The interpreter, platform, CPU model and core count, torch's intra-op thread count (if torch is installed)
     and the installed version of each of ``packages`` (those not installed are left out)."""
-    import os
-
     versions: dict[str, str] = {}
     for name in packages:
         try:
