@@ -5,7 +5,8 @@
 #   fdn simulate --out outputs/demo/data
 #   fdn train --data outputs/demo/data --out outputs/ship --profile quick --config configs/estimator/train_ship.yaml
 # (about 25-40 min on the 2-core CPU, evaluation included). tests/test_shipped_estimator.py checks that the shipped
-# checkpoint was trained with exactly this configuration.
+# checkpoint was trained with exactly this configuration, at torch's default thread count (its train_config
+# num_threads: null); the weights depend on the count (docs/dev/regeneration.md, "Reproducing to the last digit").
 model_config: estimator/fdn.yaml
 epochs: 8
 batch_size: 64
