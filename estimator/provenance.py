@@ -38,7 +38,8 @@ def _git(args: list[str], root: Path) -> str | None:
 
 def code_version(root: str | Path | None = None) -> dict[str, Any]:
     """The package version and, when ``root`` (default: this source tree) is a git checkout, its commit,
-    ``git describe --always --dirty --tags`` and whether tracked files have local changes."""
+    ``git describe --always --dirty --tags`` and whether tracked files have local changes (that describe's
+    ``-dirty``)."""
     from estimator._version import __version__
 
     root = Path(root) if root is not None else _ROOT
@@ -51,9 +52,7 @@ def code_version(root: str | Path | None = None) -> dict[str, Any]:
         described = _git(["describe", "--always", "--dirty", "--tags"], root)
         if described:
             out["git_describe"] = described
-        status = _git(["status", "--porcelain", "--untracked-files=no"], root)
-        if status is not None:
-            out["git_dirty"] = bool(status)
+            out["git_dirty"] = described.endswith("-dirty")
     return out
 
 

@@ -388,6 +388,8 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
     n_params = sum(p.numel() for p in model.parameters())
     ckpt_dir = out_dir / "checkpoints" / f"E{start_epoch}"
     start_step = step
+    # torch's thread count decides the summation order, so the weights: every checkpoint names it (provenance)
+    made_with = runtime()
     later = f" (time estimate after {ESTIMATE_AFTER_STEPS} steps)" if total_steps - step > ESTIMATE_AFTER_STEPS else ""
     say(f"{spec.label}: {n_params:,} parameters, {total_steps - step} steps of batch {cfg.batch_size} to run{later}")
     for epoch in range(start_epoch, cfg.epochs):
@@ -441,9 +443,7 @@ def train(cfg: TrainConfig, resume: str | os.PathLike[str] | None = None,
         say(f"epoch {epoch + 1}: loss {record['loss']:.4f}, {record['samples_per_s']:.0f} samples/s, {elapsed:.0f} s")
         train_state = {"epoch": epoch + 1, "step": step, "total_steps": total_steps, "history": history,
                        "seed": cfg.seed, "split": split.to_dict(), "train_config": cfg.to_dict(), "u_kind": u_kind,
-                       "n_train_windows": len(train_windows),
-                       # torch's thread count decides the summation order, so the weights: see estimator.provenance
-                       "runtime": runtime()}
+                       "n_train_windows": len(train_windows), "runtime": made_with}
         if init is not None:
             train_state["init"] = {"checkpoint": str(cfg.init_checkpoint), "directory": str(init.directory),
                                    "weights_sha256": init.meta.get("files", {}).get("model.safetensors", {})
